@@ -1,0 +1,230 @@
+"""Numeric Delta kinematics (NumPy, vectorised over N points).
+
+Inverse kinematics follows the reference paper's Eq. (1)-(9): for arm i the
+point is rotated into the arm's plane, the rod-length condition becomes
+``a cos(theta) + b sin(theta) = c`` and the tangent half-angle t = tan(theta/2)
+turns it into the quadratic ``e1 t^2 + e2 t + e3 = 0``. The symbolic twin in
+:mod:`delta_ocp.kinematics_symbolic` uses the same coefficient functions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import DeltaOCPError, JointLimitError, SingularityError, UnreachablePointError
+from .geometry import PAPER_GEOMETRY, DeltaGeometry
+
+__all__ = [
+    "PAPER_BRANCH",
+    "forward_kinematics",
+    "inverse_kinematics",
+    "jacobian",
+    "joint_limit_violations",
+]
+
+#: Sign of the square root in the half-angle solution. +1 is the "elbow out"
+#: assembly and is the one that reproduces the paper's Table 2.
+PAPER_BRANCH = +1
+
+#: Jacobians whose condition number exceeds this are reported as singular.
+SINGULAR_CONDITION_NUMBER = 1e8
+
+
+def arm_frame_coefficients(x, y, z, geometry: DeltaGeometry, arm_angle_rad: float, cos, sin):
+    """Return (a, b, c) of ``a cos(theta) + b sin(theta) = c`` for one arm.
+
+    Written against ``cos``/``sin`` callables so that NumPy and CasADi share it.
+    """
+    c_phi, s_phi = cos(arm_angle_rad), sin(arm_angle_rad)
+    x_arm = x * c_phi + y * s_phi
+    y_arm = -x * s_phi + y * c_phi
+    # Horizontal distance from the wrist to the shoulder axis, in the arm plane.
+    offset = geometry.base_radius_mm - geometry.effector_radius_mm - x_arm
+    l1, l2 = geometry.upper_arm_mm, geometry.lower_arm_mm
+    a = 2.0 * offset * l1
+    b = -2.0 * z * l1
+    c = l2**2 - y_arm**2 - offset**2 - l1**2 - z**2
+    return a, b, c
+
+
+def _as_points(points_mm) -> tuple[np.ndarray, bool]:
+    points = np.asarray(points_mm, dtype=float)
+    single = points.ndim == 1
+    points = np.atleast_2d(points)
+    if points.ndim != 2 or points.shape[1] != 3:
+        raise DeltaOCPError(f"points_mm must have shape (3,) or (N, 3), got {np.shape(points_mm)}")
+    if not np.all(np.isfinite(points)):
+        bad = np.argwhere(~np.isfinite(points))[0][0]
+        raise DeltaOCPError(f"points_mm[{bad}] is not finite: {points[bad].tolist()}")
+    return points, single
+
+
+def inverse_kinematics(
+    points_mm,
+    geometry: DeltaGeometry = PAPER_GEOMETRY,
+    *,
+    branch: int = PAPER_BRANCH,
+    check_limits: bool = True,
+) -> np.ndarray:
+    """Return the joint angles in radians, shape (N, 3) (or (3,) for one point).
+
+    Parameters
+    ----------
+    points_mm : array_like, shape (3,) or (N, 3)
+        Effector-centre positions in the base frame, mm.
+    geometry : DeltaGeometry
+    branch : {+1, -1}
+        Sign of the square root in the half-angle root (+1 reproduces the paper).
+    check_limits : bool
+        Raise :class:`JointLimitError` for an angle outside ``geometry.joint_limits_rad``.
+        With False the angles are returned as they are; flag them with
+        :func:`joint_limit_violations`.
+
+    Raises
+    ------
+    UnreachablePointError
+        When an arm has no real root, naming the point and the arm.
+    """
+    if branch not in (1, -1):
+        raise DeltaOCPError(f"branch must be +1 or -1, got {branch!r}")
+    points, single = _as_points(points_mm)
+    x, y, z = points.T
+    angles = np.empty_like(points)
+    for arm, phi in enumerate(geometry.arm_angles_rad):
+        a, b, c = arm_frame_coefficients(x, y, z, geometry, phi, np.cos, np.sin)
+        discriminant = a * a + b * b - c * c
+        if np.any(discriminant < 0.0):
+            bad = int(np.argmax(discriminant < 0.0))
+            raise UnreachablePointError(
+                f"point {points[bad].tolist()} mm is unreachable by arm {arm + 1}: "
+                f"the lower arm ({geometry.lower_arm_mm:g} mm) cannot span the distance"
+            )
+        angles[:, arm] = half_angle_root(a, b, c, np.sqrt(discriminant), branch)
+    if check_limits:
+        _raise_on_limits(angles, geometry)
+    return angles[0] if single else angles
+
+
+def half_angle_root(a, b, c, sqrt_disc, branch: int):
+    """Return theta = 2 atan(t) for the chosen root of (c+a) t^2 - 2 b t + (c-a) = 0.
+
+    The root t = (b + s*sqrt)/(c + a) equals (c - a)/(b - s*sqrt); the form whose
+    numerator or denominator adds like signs is used, so no digits cancel.
+    """
+    numerator = b + branch * sqrt_disc
+    other = b - branch * sqrt_disc
+    use_direct = branch * b >= 0.0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(use_direct, numerator / (c + a), (c - a) / other)
+    return 2.0 * np.arctan(t)
+
+
+def joint_limit_violations(angles_rad, geometry: DeltaGeometry = PAPER_GEOMETRY) -> np.ndarray:
+    """Return a boolean mask, same shape as ``angles_rad``, True where out of range."""
+    angles = np.asarray(angles_rad, dtype=float)
+    low, high = geometry.joint_limits_rad
+    return (angles < low) | (angles > high)
+
+
+def _raise_on_limits(angles: np.ndarray, geometry: DeltaGeometry) -> None:
+    outside = joint_limit_violations(angles, geometry)
+    if np.any(outside):
+        point, joint = np.argwhere(outside)[0]
+        low, high = np.degrees(geometry.joint_limits_rad)
+        raise JointLimitError(
+            f"joint {joint + 1} angle {np.degrees(angles[point, joint]):.4f} deg at point "
+            f"index {point} is outside the joint range [{low:g}, {high:g}] deg"
+        )
+
+
+def elbow_centres_mm(angles_rad: np.ndarray, geometry: DeltaGeometry) -> np.ndarray:
+    """Return, shape (N, 3 arms, 3), each arm's elbow shifted by -r towards the centre.
+
+    The effector centre lies on the sphere of radius L2 about each shifted elbow.
+    """
+    l1 = geometry.upper_arm_mm
+    radial = geometry.base_radius_mm - geometry.effector_radius_mm + l1 * np.cos(angles_rad)
+    height = l1 * np.sin(angles_rad)
+    phi = np.asarray(geometry.arm_angles_rad)
+    return np.stack([radial * np.cos(phi), radial * np.sin(phi), height], axis=-1)
+
+
+def forward_kinematics(angles_rad, geometry: DeltaGeometry = PAPER_GEOMETRY) -> np.ndarray:
+    """Return the effector-centre position in mm, shape (N, 3) (or (3,) for one set).
+
+    Closed form: intersection of the three spheres of radius L2 about the shifted
+    elbows, keeping the root on the effector side (the larger z).
+    """
+    angles = np.asarray(angles_rad, dtype=float)
+    single = angles.ndim == 1
+    angles = np.atleast_2d(angles)
+    if angles.ndim != 2 or angles.shape[1] != 3:
+        raise DeltaOCPError(f"angles_rad must have shape (3,) or (N, 3), got {angles.shape}")
+    if not np.all(np.isfinite(angles)):
+        raise DeltaOCPError("angles_rad contains NaN or inf")
+    centres = elbow_centres_mm(angles, geometry)
+    p1, p2, p3 = centres[:, 0], centres[:, 1], centres[:, 2]
+    d12 = p2 - p1
+    dist = np.linalg.norm(d12, axis=1)
+    ex = d12 / dist[:, None]
+    d13 = p3 - p1
+    i = np.einsum("ij,ij->i", ex, d13)
+    ey_raw = d13 - i[:, None] * ex
+    j = np.linalg.norm(ey_raw, axis=1)
+    ey = ey_raw / j[:, None]
+    ez = np.cross(ex, ey)
+    # Equal sphere radii make the radical-plane coordinates simple.
+    u = dist / 2.0
+    v = (i * i + j * j - 2.0 * i * u) / (2.0 * j)
+    w_squared = geometry.lower_arm_mm**2 - u * u - v * v
+    if np.any(w_squared < 0.0):
+        bad = int(np.argmax(w_squared < 0.0))
+        raise UnreachablePointError(
+            f"joint angles {np.degrees(angles[bad]).round(6).tolist()} deg close no assembly: "
+            "the three lower-arm spheres do not meet"
+        )
+    w = np.sqrt(w_squared)
+    # Keep the intersection farther along +z (the effector side).
+    w = np.where(ez[:, 2] >= 0.0, w, -w)
+    points = p1 + u[:, None] * ex + v[:, None] * ey + w[:, None] * ez
+    return points[0] if single else points
+
+
+def jacobian(angles_rad, geometry: DeltaGeometry = PAPER_GEOMETRY) -> np.ndarray:
+    """Return J (mm/rad), shape (N, 3, 3), with Cartesian velocity = J @ joint rates.
+
+    From the loop closures |p - C_i(theta_i)|^2 = L2^2: ``J_p p_dot + J_theta theta_dot = 0``
+    so ``J = -J_p^{-1} J_theta``. Raises :class:`SingularityError` where J_p (parallel
+    singularity) or J_theta (serial singularity) is numerically singular.
+    """
+    angles = np.atleast_2d(np.asarray(angles_rad, dtype=float))
+    points = forward_kinematics(angles, geometry)
+    centres = elbow_centres_mm(angles, geometry)
+    rods = points[:, None, :] - centres  # (N, arm, xyz)
+    l1 = geometry.upper_arm_mm
+    phi = np.asarray(geometry.arm_angles_rad)
+    d_centres = np.stack(
+        [
+            -l1 * np.sin(angles) * np.cos(phi),
+            -l1 * np.sin(angles) * np.sin(phi),
+            l1 * np.cos(angles),
+        ],
+        axis=-1,
+    )
+    j_theta = -np.einsum("nak,nak->na", rods, d_centres)
+    cond_p = np.linalg.cond(rods)
+    scale = np.abs(j_theta).max(axis=1, keepdims=True)
+    if np.any(cond_p > SINGULAR_CONDITION_NUMBER) or np.any(
+        np.abs(j_theta) < scale / SINGULAR_CONDITION_NUMBER
+    ):
+        bad = int(
+            np.argmax(
+                (cond_p > SINGULAR_CONDITION_NUMBER)
+                | np.any(np.abs(j_theta) < scale / SINGULAR_CONDITION_NUMBER, axis=1)
+            )
+        )
+        raise SingularityError(
+            f"joint angles {np.degrees(angles[bad]).round(6).tolist()} deg are singular "
+            f"(rod-matrix condition number {cond_p[bad]:.3g})"
+        )
+    return -np.linalg.solve(rods, j_theta[:, :, None] * np.eye(3)[None])

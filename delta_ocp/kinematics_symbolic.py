@@ -1,0 +1,69 @@
+"""Symbolic Delta kinematics as named CasADi Functions (same equations as the numeric ones)."""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from .errors import DeltaOCPError
+from .geometry import PAPER_GEOMETRY, DeltaGeometry
+from .kinematics import PAPER_BRANCH, arm_frame_coefficients
+
+__all__ = ["build_fk_function", "build_ik_function"]
+
+
+def build_ik_function(
+    geometry: DeltaGeometry = PAPER_GEOMETRY, *, branch: int = PAPER_BRANCH
+) -> ca.Function:
+    """Return ``inverse_kinematics(point_mm[3]) -> angles_rad[3]`` as a CasADi Function.
+
+    It is the paper's half-angle solution (Eq. 8-9) with the numerically stable
+    choice of root form; reachability is the caller's concern (the square root
+    of a negative discriminant is NaN here, as in any symbolic expression).
+    """
+    if branch not in (1, -1):
+        raise DeltaOCPError(f"branch must be +1 or -1, got {branch!r}")
+    point = ca.SX.sym("point_mm", 3)
+    angles = []
+    for phi in geometry.arm_angles_rad:
+        a, b, c = arm_frame_coefficients(
+            point[0], point[1], point[2], geometry, phi, ca.cos, ca.sin
+        )
+        sqrt_disc = ca.sqrt(a * a + b * b - c * c)
+        direct = (b + branch * sqrt_disc) / (c + a)
+        stable = (c - a) / (b - branch * sqrt_disc)
+        t = ca.if_else(branch * b >= 0, direct, stable)
+        angles.append(2.0 * ca.atan(t))
+    return ca.Function(
+        "inverse_kinematics", [point], [ca.vertcat(*angles)], ["point_mm"], ["angles_rad"]
+    )
+
+
+def build_fk_function(geometry: DeltaGeometry = PAPER_GEOMETRY) -> ca.Function:
+    """Return ``forward_kinematics(angles_rad[3]) -> point_mm[3]`` as a CasADi Function.
+
+    Closed-form three-sphere intersection, effector-side root, as the numeric one.
+    """
+    angles = ca.SX.sym("angles_rad", 3)
+    l1 = geometry.upper_arm_mm
+    centres = []
+    for k, phi in enumerate(geometry.arm_angles_rad):
+        radial = geometry.base_radius_mm - geometry.effector_radius_mm + l1 * ca.cos(angles[k])
+        centres.append(
+            ca.vertcat(radial * ca.cos(phi), radial * ca.sin(phi), l1 * ca.sin(angles[k]))
+        )
+    p1, p2, p3 = centres
+    d12 = p2 - p1
+    dist = ca.norm_2(d12)
+    ex = d12 / dist
+    d13 = p3 - p1
+    i = ca.dot(ex, d13)
+    ey_raw = d13 - i * ex
+    j = ca.norm_2(ey_raw)
+    ey = ey_raw / j
+    ez = ca.cross(ex, ey)
+    u = dist / 2.0
+    v = (i * i + j * j - 2.0 * i * u) / (2.0 * j)
+    w = ca.sqrt(geometry.lower_arm_mm**2 - u * u - v * v)
+    w = ca.if_else(ez[2] >= 0, w, -w)
+    point = p1 + u * ex + v * ey + w * ez
+    return ca.Function("forward_kinematics", [angles], [point], ["angles_rad"], ["point_mm"])

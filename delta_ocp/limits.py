@@ -1,0 +1,97 @@
+"""Kinematic limits and the one exact feasibility check every solver and table uses."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import DeltaOCPError
+from .peaks import SplinePeaks
+
+__all__ = ["KinematicLimits", "LimitCheck", "check_limits", "violation_ratios"]
+
+
+def _limit_array(name: str, value, n_joints: int) -> np.ndarray | None:
+    if value is None:
+        return None
+    array = np.broadcast_to(np.asarray(value, dtype=float), (n_joints,)).copy()
+    if not np.all(np.isfinite(array) & (array > 0.0)):
+        raise DeltaOCPError(f"{name} must be finite and > 0, got {np.asarray(value).tolist()}")
+    array.setflags(write=False)
+    return array
+
+
+@dataclass(frozen=True)
+class KinematicLimits:
+    """Per-joint limits on |velocity|, |acceleration|, |jerk| (None = not limited).
+
+    Scalars apply to every joint; arrays give one value per joint.
+    """
+
+    max_velocity_rad_s: float | np.ndarray
+    max_acceleration_rad_s2: float | np.ndarray | None = None
+    max_jerk_rad_s3: float | np.ndarray | None = None
+    n_joints: int = 3
+
+    def __post_init__(self) -> None:
+        if self.max_velocity_rad_s is None:
+            raise DeltaOCPError("max_velocity_rad_s is required, got None")
+        for name in ("max_velocity_rad_s", "max_acceleration_rad_s2", "max_jerk_rad_s3"):
+            object.__setattr__(self, name, _limit_array(name, getattr(self, name), self.n_joints))
+
+    def by_order(self, order: int) -> np.ndarray | None:
+        """Return the limit on derivative ``order`` (1, 2, 3), or None."""
+        return (self.max_velocity_rad_s, self.max_acceleration_rad_s2, self.max_jerk_rad_s3)[
+            order - 1
+        ]
+
+    @property
+    def active_orders(self) -> tuple[int, ...]:
+        """Derivative orders that carry a limit."""
+        return tuple(k for k in (1, 2, 3) if self.by_order(k) is not None)
+
+
+@dataclass(frozen=True)
+class LimitCheck:
+    """Exact check of a batch of splines against limits.
+
+    Attributes
+    ----------
+    velocity_ratio, acceleration_ratio, jerk_ratio : ndarray (B,)
+        max over segments and joints of peak / limit (NaN where not limited).
+    max_violation : ndarray (B,)
+        max over the limited orders of ratio - 1; <= 0 means feasible.
+    feasible : ndarray of bool (B,)
+    """
+
+    velocity_ratio: np.ndarray
+    acceleration_ratio: np.ndarray
+    jerk_ratio: np.ndarray
+    max_violation: np.ndarray
+    feasible: np.ndarray
+
+
+def violation_ratios(peaks: SplinePeaks, limits: KinematicLimits) -> dict[int, np.ndarray]:
+    """Return {order: peak/limit - 1}, arrays of the peaks' shape (..., n, J), limited orders only."""
+    return {k: peaks.by_order(k) / limits.by_order(k) - 1.0 for k in limits.active_orders}
+
+
+def check_limits(
+    peaks: SplinePeaks, limits: KinematicLimits, *, tolerance: float = 0.0
+) -> LimitCheck:
+    """Return the exact feasibility of each spline in the batch (peaks of shape (B, n, J)).
+
+    ``tolerance`` is the relative excess accepted as feasible (e.g. 1e-9).
+    """
+    batch = peaks.velocity_rad_s.shape[0]
+    ratios = {}
+    for order in (1, 2, 3):
+        limit = limits.by_order(order)
+        ratios[order] = (
+            np.max(peaks.by_order(order) / limit, axis=(-2, -1))
+            if limit is not None
+            else np.full(batch, np.nan)
+        )
+    max_violation = np.max(np.stack([ratios[k] for k in limits.active_orders]), axis=0) - 1.0
+    return LimitCheck(ratios[1], ratios[2], ratios[3], max_violation, max_violation <= tolerance)
