@@ -52,7 +52,7 @@ class Box:
             i = int(bad[0])
             raise ValueError(
                 f"lower must be < upper elementwise, violated at index {i}: "
-                f"lower={lower[i]!r}, upper={upper[i]!r}"
+                f"lower={float(lower[i])!r}, upper={float(upper[i])!r}"
             )
         object.__setattr__(self, "lower", lower)
         object.__setattr__(self, "upper", upper)

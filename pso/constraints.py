@@ -106,7 +106,8 @@ def evaluate(objective: Objective, position: FloatArray) -> Evaluation:
         if np.any(v < 0.0):
             i = int(np.flatnonzero(v < 0.0)[0])
             raise ValueError(
-                f"objective violation must be >= 0 (0 = feasible), got {v[i]!r} at particle {i}"
+                f"objective violation must be >= 0 (0 = feasible), "
+                f"got {float(v[i])!r} at particle {i}"
             )
     failed = ~np.isfinite(f) | np.isnan(v)
     f[failed] = np.inf
