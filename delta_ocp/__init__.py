@@ -9,6 +9,8 @@ Public API (radians and seconds inside, millimetres for positions):
 - spline: :func:`fit_spline` -> :class:`JointSpline` (``.peaks()`` is the exact checker),
   :func:`solve_coefficients` (batched), :func:`build_coefficient_function` (CasADi)
 - limits: :class:`KinematicLimits`, :func:`check_limits`, :func:`violation_ratios`
+- optimisation: :class:`SegmentTimeProblem`, :func:`solve` (by solver name) ->
+  :class:`OptimizationResult`
 """
 
 import logging
@@ -32,6 +34,9 @@ from .kinematics_symbolic import build_fk_function, build_ik_function
 from .limits import KinematicLimits, LimitCheck, check_limits, violation_ratios
 from .path import PAPER_KEY_POINTS_MM, GatePath, gate_path
 from .peaks import SplinePeaks, exact_peaks
+from .problem import SegmentTimeProblem, SwarmEvaluation, paper_problem
+from .result import OptimizationResult, SolverStatus
+from .solvers import SOLVER_NAMES, solve
 from .spline import JointSpline, fit_spline
 from .spline_system import (
     DEFAULT_DEGREES,
@@ -57,7 +62,12 @@ __all__ = [
     "JointSpline",
     "KinematicLimits",
     "LimitCheck",
+    "SOLVER_NAMES",
+    "OptimizationResult",
+    "SegmentTimeProblem",
     "SingularityError",
+    "SolverStatus",
+    "SwarmEvaluation",
     "SplinePeaks",
     "UnreachablePointError",
     "build_coefficient_function",
@@ -71,6 +81,8 @@ __all__ = [
     "inverse_kinematics",
     "jacobian",
     "joint_limit_violations",
+    "paper_problem",
+    "solve",
     "solve_coefficients",
     "spline_structure",
     "violation_ratios",
