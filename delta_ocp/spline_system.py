@@ -14,12 +14,25 @@ by CasADi (symbolic in the times), so the two can only disagree by rounding.
 Because A depends on ratios only, scaling every t_k by lambda leaves the
 normalised coefficients unchanged: velocities scale by 1/lambda, accelerations
 by 1/lambda^2 and jerks by 1/lambda^3 exactly.
+
+Two NumPy solvers of the same conditions are provided. ``method="lu"`` builds A
+and calls ``np.linalg.solve``: the reference. ``method="condensed"`` (the default
+when every degree is >= 3) eliminates the conditions segment by segment: in its
+own normalised time segment k has c0 = q_k, c1 = v_k t_k, c2 = a_k t_k^2 / 2 from
+the C2 state (v_k, a_k) it starts in, c3 from its end position, and its powers
+>= 4 free. Counting Σ(d + 1) = 4n + 2 leaves exactly 2 free coefficients per
+joint, so the start state of each segment is an affine function of those two,
+propagated through the segments, and the two end conditions (zero velocity and
+acceleration) close a 2 x 2 system solved in closed form. It is the same linear
+system eliminated in a fixed order, agreeing with LU to rounding (tested), and
+costs a few dozen small NumPy operations instead of a batched 18 x 18 LU.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from functools import lru_cache
+import math
+from dataclasses import dataclass, field
+from functools import cached_property, lru_cache
 
 import casadi as ca
 import numpy as np
@@ -28,6 +41,7 @@ from .errors import DegreeSequenceError
 
 __all__ = [
     "DEFAULT_DEGREES",
+    "SOLVE_METHODS",
     "SplineStructure",
     "build_coefficient_function",
     "solve_coefficients",
@@ -35,6 +49,15 @@ __all__ = [
 ]
 
 DEFAULT_DEGREES = (4, 3, 3, 4)
+
+#: Accepted values of ``solve_coefficients(..., method=...)``.
+SOLVE_METHODS = ("auto", "condensed", "lu")
+
+# Normalised end derivatives of a segment from its start state (c1, c2) once c3 is
+# eliminated by the end-position condition: q'(1) = 3 Δ - 2 c1 - c2 + Σ_{m>=4} (m - 3) c_m
+# and q''(1) = 6 Δ - 6 c1 - 4 c2 + Σ_{m>=4} (m (m - 1) - 6) c_m.
+_STATE_MAP = np.array([[-2.0, -1.0], [-6.0, -4.0]])
+_STATE_MAP.setflags(write=False)
 
 
 @dataclass(frozen=True)
@@ -71,15 +94,27 @@ class SplineStructure:
         """Highest degree in the sequence."""
         return max(self.degrees)
 
+    @cached_property
+    def _ratio_basis(self) -> np.ndarray:
+        # [A1_1 .. A1_{n-1}, A2_1 .. A2_{n-1}] flattened, so that A(t) is one matmul of
+        # [rho, rho^2] (B, 2(n-1)) with it: fewer, larger operations than two einsums.
+        size = self.n_unknowns
+        basis = np.concatenate([self.a1, self.a2]).reshape(-1, size * size)
+        basis.setflags(write=False)
+        return basis
+
     def matrix(self, segment_times_s) -> np.ndarray:
         """Return A for a batch of time vectors, shape (B, N, N) from (B, n)."""
-        times = np.asarray(segment_times_s, dtype=float)
+        times = np.atleast_2d(np.asarray(segment_times_s, dtype=float))
+        size = self.n_unknowns
         ratios = times[:, :-1] / times[:, 1:]
-        return (
-            self.a0
-            + np.einsum("bk,kij->bij", ratios, self.a1)
-            + np.einsum("bk,kij->bij", ratios**2, self.a2)
-        )
+        weights = np.concatenate([ratios, ratios * ratios], axis=1)
+        return (weights @ self._ratio_basis).reshape(-1, size, size) + self.a0
+
+    @cached_property
+    def condensed(self) -> _CondensedPlan | None:
+        """Constants of the condensed solve, or None if some degree is < 3."""
+        return _condensed_plan(self.degrees)
 
 
 def _deriv_row(degree: int, order: int, s: float) -> np.ndarray:
@@ -172,7 +207,9 @@ def spline_structure(degrees=DEFAULT_DEGREES) -> SplineStructure:
     return structure
 
 
-def solve_coefficients(segment_times_s, knots_rad, degrees=DEFAULT_DEGREES) -> np.ndarray:
+def solve_coefficients(
+    segment_times_s, knots_rad, degrees=DEFAULT_DEGREES, *, method: str = "auto"
+) -> np.ndarray:
     """Return normalised coefficients, shape (B, n, D + 1, J), zero-padded to degree D.
 
     Parameters
@@ -180,15 +217,204 @@ def solve_coefficients(segment_times_s, knots_rad, degrees=DEFAULT_DEGREES) -> n
     segment_times_s : array_like, shape (B, n) or (n,), all > 0
     knots_rad : array_like, shape (n + 1, J); J joints share one factorisation of A.
     degrees : sequence of int, length n
+    method : {"auto", "condensed", "lu"}
+        ``"lu"`` solves the stacked system A(t) a = b (the reference);
+        ``"condensed"`` eliminates it segment by segment down to a 2 x 2 system per
+        joint (every degree must be >= 3); ``"auto"`` takes the condensed solve when
+        the degrees allow it, else LU.
+
+    Raises
+    ------
+    DegreeSequenceError
+        For an invalid degree sequence, or ``method="condensed"`` with a degree < 3.
+    ValueError
+        For an unknown ``method``.
     """
+    if method not in SOLVE_METHODS:
+        raise ValueError(f"method must be one of {SOLVE_METHODS}, got {method!r}")
     structure = spline_structure(tuple(degrees))
     times = np.atleast_2d(np.asarray(segment_times_s, dtype=float))
     knots = np.asarray(knots_rad, dtype=float)
+    plan = structure.condensed
+    if method == "condensed" and plan is None:
+        raise DegreeSequenceError(
+            f"the condensed solve needs every degree >= 3, got "
+            f"{'-'.join(map(str, structure.degrees))}; use method='lu'"
+        )
+    if method != "lu" and plan is not None:
+        return _solve_condensed(plan, times, knots)
     rhs = structure.select @ knots  # (N, J)
     flat = np.linalg.solve(
         structure.matrix(times), np.broadcast_to(rhs, (times.shape[0], *rhs.shape))
     )
     return unflatten_coefficients(flat, structure)
+
+
+@dataclass(frozen=True)
+class _CondensedPlan:
+    """Constants of the condensed solve for one degree sequence (all degrees >= 3).
+
+    Segments ``0 .. meet - 1`` are swept forward from the start, segments
+    ``n - 1 .. meet`` backward from the end (each in its reversed time u = 1 - s),
+    and the two C2 states are matched at knot ``meet``. ``free_segment[i]`` and
+    ``free_power[i]`` locate free coefficient i (i = 0, 1), in the direction its
+    segment is swept; ``drive[k]`` (2, 2) is what each adds to segment k's normalised
+    end derivatives; ``direction[k]`` is +1 forward, -1 backward; ``steps`` lists the
+    sweep as (from segment, to segment, column of ``numerator``/``denominator`` giving
+    the time ratio t_to / t_from); ``reverse`` (D + 1, D + 1) maps the coefficients of
+    r(u) to those of q(s) = r(1 - s).
+    """
+
+    n_segments: int
+    max_degree: int
+    meet: int
+    free_segment: np.ndarray
+    free_power: np.ndarray
+    drive: np.ndarray
+    direction: np.ndarray
+    steps: tuple[tuple[int, int, int], ...]
+    numerator: np.ndarray
+    denominator: np.ndarray
+    reverse: np.ndarray
+    knot_cache: dict = field(default_factory=dict, compare=False, repr=False)
+
+
+def _condensed_plan(degrees: tuple[int, ...]) -> _CondensedPlan | None:
+    if min(degrees) < 3:
+        return None
+    n, top = len(degrees), max(degrees)
+    free = [(k, m) for k, degree in enumerate(degrees) for m in range(4, degree + 1)]
+    assert len(free) == 2  # Σ(d + 1) = 4 n + 2 with every d >= 3
+    (first, _), (last, _) = free
+    # Each free coefficient is swept only from its own segment to the meeting knot, never
+    # through the rest: a long segment after a short one scales the swept state by the
+    # time ratio (squared for c2), and a free pair pushed through it loses digits in the
+    # final 2 x 2 solve (1e-9 relative for 3-5-3 with ratios of 100 when swept end to end).
+    meet = first + 1 if first == last else (first + last + 1) // 2
+    drive = np.zeros((n, 2, 2))
+    for i, (k, m) in enumerate(free):
+        drive[k, :, i] = (m - 3, m * (m - 1) - 6)
+    direction = np.where(np.arange(n) < meet, 1.0, -1.0)
+    steps = [(k, k + 1) for k in range(meet - 1)] + [(k, k - 1) for k in range(n - 1, meet, -1)]
+    # The last ratio column is rho = t_{meet-1} / t_meet, used to match the two sweeps.
+    pairs = [*steps, (meet, meet - 1)] if 0 < meet < n else steps
+    numerator = np.array([to for _, to in pairs], dtype=int)
+    denominator = np.array([origin for origin, _ in pairs], dtype=int)
+    powers = np.arange(top + 1)
+    reverse = np.array(
+        [[(-1.0) ** j * math.comb(m, j) if j <= m else 0.0 for m in powers] for j in powers]
+    )
+    free_segment = np.array([k for k, _ in free])
+    free_power = np.array([m for _, m in free])
+    for array in (drive, direction, numerator, denominator, reverse, free_segment, free_power):
+        array.setflags(write=False)
+    return _CondensedPlan(
+        n_segments=n,
+        max_degree=top,
+        meet=meet,
+        free_segment=free_segment,
+        free_power=free_power,
+        drive=drive,
+        direction=direction,
+        steps=tuple((a, b, i) for i, (a, b) in enumerate(steps)),
+        numerator=numerator,
+        denominator=denominator,
+        reverse=reverse,
+    )
+
+
+def _knot_constants(plan: _CondensedPlan, knots: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Return (rise (n, J), start positions (n, J), drive (n, 2, J + 2)) for these knots.
+
+    Cached: a PSO run solves thousands of swarms through the same knots.
+    """
+    if knots.shape[0] != plan.n_segments + 1 or knots.ndim != 2:
+        raise ValueError(f"knots_rad must have shape ({plan.n_segments + 1}, J), got {knots.shape}")
+    key = (knots.shape, knots.tobytes())
+    cached = plan.knot_cache.get(key)
+    if cached is not None:
+        return cached
+    meet, joints = plan.meet, knots.shape[1]
+    # Rise and start position of each segment in the direction it is swept.
+    rise = (knots[1:] - knots[:-1]) * plan.direction[:, None]
+    start = np.concatenate([knots[:meet], knots[meet + 1 :]])
+    # Columns: J particular ones (driven by the knots, free coefficients 0) then 2
+    # homogeneous ones (knots 0, free coefficient i = 1), so one sweep carries the start
+    # state (c1, c2) of every segment as an affine function of the free pair.
+    drive = np.empty((plan.n_segments, 2, joints + 2))
+    drive[:, :, :joints] = rise[:, None, :] * _END_POSITION_DRIVE
+    drive[:, :, joints:] = plan.drive
+    cached = (rise, start, drive)
+    for array in cached:
+        array.setflags(write=False)
+    if len(plan.knot_cache) >= 16:
+        plan.knot_cache.clear()
+    plan.knot_cache[key] = cached
+    return cached
+
+
+def _solve_condensed(plan: _CondensedPlan, times: np.ndarray, knots: np.ndarray) -> np.ndarray:
+    """Return (B, n, D + 1, J) coefficients by segment-wise elimination (see module doc)."""
+    batch, n, joints, meet = times.shape[0], plan.n_segments, knots.shape[1], plan.meet
+    if times.ndim != 2 or times.shape[1] != n:
+        raise ValueError(f"segment_times_s must have shape (B, {n}), got {times.shape}")
+    rise, start_position, drive = _knot_constants(plan, knots)
+    # The next segment's (c1, c2) = (v t, a t^2 / 2) come from this one's q'(1) / t_k and
+    # q''(1) / t_k^2: its normalised end derivatives scaled by (r, r^2 / 2), r = t_to / t_from.
+    ratio = times[:, plan.numerator] / times[:, plan.denominator]
+    scale = np.empty((batch, len(plan.numerator), 2, 1))
+    scale[:, :, 0, 0] = ratio
+    np.multiply(ratio, ratio, out=scale[:, :, 1, 0])
+    scale[:, :, 1] *= 0.5
+    states = np.zeros((batch, n, 2, joints + 2))
+    for origin, target, column in plan.steps:
+        end = _STATE_MAP @ states[:, origin]
+        end += drive[origin]
+        np.multiply(end, scale[:, column], out=states[:, target])
+    # Residual of the two conditions at the meeting knot, (B, 2, J + 2): zero end velocity
+    # and acceleration at a path end, else the same velocity and acceleration both sides:
+    # q'_f(1) / t_{m-1} = -r'_b(1) / t_m and q''_f(1) / t_{m-1}^2 = r''_b(1) / t_m^2.
+    if 0 < meet < n:
+        residual = _STATE_MAP @ states[:, meet - 1] + drive[meet - 1]
+        backward = _STATE_MAP @ states[:, meet] + drive[meet]
+        backward *= scale[:, -1] * _MATCH_SIGN
+        residual += backward
+    else:
+        edge = n - 1 if meet == n else 0
+        residual = _STATE_MAP @ states[:, edge] + drive[edge]
+    # Closed-form 2 x 2 solve per batch member: free = -adj(H) E / det(H).
+    homogeneous = residual[:, :, joints:].reshape(batch, 4)
+    det = homogeneous[:, 0] * homogeneous[:, 3] - homogeneous[:, 1] * homogeneous[:, 2]
+    adjugate = (homogeneous[:, _ADJUGATE_ORDER] * _ADJUGATE_SIGN).reshape(batch, 2, 2)
+    free = adjugate @ residual[:, :, :joints]
+    free /= det[:, None, None]
+
+    local = np.zeros((batch, n, plan.max_degree + 1, joints))
+    local[:, :, 0] = start_position
+    start = local[:, :, 1:3]
+    np.matmul(states[..., joints:], free[:, None], out=start)
+    start += states[..., :joints]
+    local[:, plan.free_segment, plan.free_power] = free
+    cubic = local[:, :, 3]
+    np.subtract(rise, start[:, :, 0], out=cubic)
+    cubic -= start[:, :, 1]
+    for i in (0, 1):
+        cubic[:, plan.free_segment[i]] -= free[:, i]
+    if meet < n:
+        local[:, meet:] = plan.reverse @ local[:, meet:]
+    return local
+
+
+#: q'(1) and q''(1) of a segment per unit rise q_{k+1} - q_k, with c3 eliminated.
+_END_POSITION_DRIVE = np.array([[3.0], [6.0]])
+#: Turns the ratio scale (rho, rho^2 / 2) into the matching factors (rho, -rho^2) that map
+#: the backward sweep's (r'(1), r''(1)) onto the forward (q'(1), q''(1)).
+_MATCH_SIGN = np.array([[1.0], [-2.0]])
+#: -adj([[h0, h1], [h2, h3]]) = [[-h3, h1], [h2, -h0]], flattened.
+_ADJUGATE_ORDER = np.array([3, 1, 2, 0])
+_ADJUGATE_SIGN = np.array([-1.0, 1.0, 1.0, -1.0])
+for _array in (_END_POSITION_DRIVE, _MATCH_SIGN, _ADJUGATE_ORDER, _ADJUGATE_SIGN):
+    _array.setflags(write=False)
 
 
 def unflatten_coefficients(flat: np.ndarray, structure: SplineStructure) -> np.ndarray:

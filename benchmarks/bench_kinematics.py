@@ -1,0 +1,63 @@
+"""Numeric IK / FK throughput vs CasADi Function evaluation.
+
+Run: ``/work/venv/bin/python benchmarks/bench_kinematics.py``. Target: numeric IK
+>= 2 million points/s at N = 10^6.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _timing import machine, timeit
+
+from delta_ocp.kinematics import forward_kinematics, inverse_kinematics
+from delta_ocp.kinematics_symbolic import build_fk_function, build_ik_function
+from delta_ocp.path import PAPER_KEY_POINTS_MM
+
+
+def workspace_points(rng, count: int) -> np.ndarray:
+    """Return (count, 3) reachable points, mm: the key points' box, jittered."""
+    key = np.array(PAPER_KEY_POINTS_MM)
+    low, high = key.min(axis=0), key.max(axis=0)
+    return rng.uniform(low, high, (count, 3))
+
+
+def main() -> None:
+    print(f"machine: {machine()}")
+    rng = np.random.default_rng(0)
+    ik, fk = build_ik_function(), build_fk_function()
+    print("M points/s, each as median then min: N, numeric IK, numeric FK, CasADi ik.map(N)")
+    for count in (10**3, 10**5, 10**6):
+        points = workspace_points(rng, count)
+        angles = inverse_kinematics(points)
+        ik_t = timeit(lambda p=points: inverse_kinematics(p), repeats=5, min_time_s=0.5)
+        fk_t = timeit(lambda a=angles: forward_kinematics(a), repeats=5, min_time_s=0.5)
+        mapped = ik.map(count)
+        columns = points.T.copy()
+        map_t = timeit(lambda c=columns, f=mapped: f(c), repeats=5, min_time_s=0.5)
+        print(
+            f"{count:>8} {count / ik_t[0] / 1e6:>5.2f} {count / ik_t[1] / 1e6:>4.2f} "
+            f"{count / fk_t[0] / 1e6:>5.2f} {count / fk_t[1] / 1e6:>4.2f} "
+            f"{count / map_t[0] / 1e6:>10.2f} {count / map_t[1] / 1e6:>9.2f}"
+        )
+        if count == 10**6:
+            ratio = map_t[0] / ik_t[0]
+            print(f"numeric IK at N=1e6: {count / ik_t[0] / 1e6:.2f} M points/s (target >= 2)")
+            print(f"numeric IK vs CasADi .map(N): {ratio:.1f}x faster")
+    point = workspace_points(rng, 1)[0]
+    single = timeit(lambda: ik(point), repeats=7, min_time_s=0.2)
+    single_np = timeit(lambda: inverse_kinematics(point), repeats=7, min_time_s=0.2)
+    single_fk = timeit(lambda: fk(inverse_kinematics(point)), repeats=7, min_time_s=0.2)
+    print(
+        f"one point: CasADi IK call {single[0] * 1e6:.1f} µs (min {single[1] * 1e6:.1f}), "
+        f"numeric IK {single_np[0] * 1e6:.1f} µs (min {single_np[1] * 1e6:.1f}), "
+        f"CasADi FK(numeric IK) {single_fk[0] * 1e6:.1f} µs"
+    )
+
+
+if __name__ == "__main__":
+    main()
