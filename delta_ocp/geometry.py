@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 from .errors import DeltaOCPError
@@ -50,7 +51,13 @@ class DeltaGeometry:
     def __post_init__(self) -> None:
         for name in ("base_radius_mm", "upper_arm_mm", "lower_arm_mm"):
             _require_positive(name, getattr(self, name))
-        if not (math.isfinite(self.effector_radius_mm) and self.effector_radius_mm >= 0.0):
+        radius = self.effector_radius_mm
+        if not (
+            isinstance(radius, numbers.Real)
+            and not isinstance(radius, bool)
+            and math.isfinite(radius)
+            and radius >= 0.0
+        ):
             raise DeltaOCPError(
                 f"effector_radius_mm must be finite and >= 0, got {self.effector_radius_mm!r}"
             )
@@ -100,7 +107,14 @@ class DeltaGeometry:
 
 
 def _require_positive(name: str, value: float) -> None:
-    if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
+    # numbers.Real admits NumPy scalars (np.float32 from an array is not a float);
+    # bool is a Real too but never a length.
+    if not (
+        isinstance(value, numbers.Real)
+        and not isinstance(value, bool)
+        and math.isfinite(value)
+        and value > 0.0
+    ):
         raise DeltaOCPError(f"{name} must be a finite number > 0, got {value!r}")
 
 

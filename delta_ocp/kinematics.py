@@ -213,18 +213,21 @@ def jacobian(angles_rad, geometry: DeltaGeometry = PAPER_GEOMETRY) -> np.ndarray
     )
     j_theta = -np.einsum("nak,nak->na", rods, d_centres)
     cond_p = np.linalg.cond(rods)
-    scale = np.abs(j_theta).max(axis=1, keepdims=True)
-    if np.any(cond_p > SINGULAR_CONDITION_NUMBER) or np.any(
-        np.abs(j_theta) < scale / SINGULAR_CONDITION_NUMBER
-    ):
-        bad = int(
-            np.argmax(
-                (cond_p > SINGULAR_CONDITION_NUMBER)
-                | np.any(np.abs(j_theta) < scale / SINGULAR_CONDITION_NUMBER, axis=1)
-            )
-        )
+    parallel = cond_p > SINGULAR_CONDITION_NUMBER
+    # |J_theta_i| = L1 L2 |cos(angle between rod i and elbow i's velocity)|: compare with
+    # L1 L2, not with the other arms, so that all three arms singular at once (e.g. all
+    # fully stretched on the z axis, where J vanishes) is caught too.
+    serial = np.abs(j_theta) < l1 * geometry.lower_arm_mm / SINGULAR_CONDITION_NUMBER
+    if np.any(parallel) or np.any(serial):
+        bad = int(np.argmax(parallel | np.any(serial, axis=1)))
+        # Name the kind: a serial singularity (an arm's rod perpendicular to its elbow's
+        # motion) is invisible in the rod matrix's condition number.
+        if parallel[bad]:
+            kind = f"parallel singularity, rod-matrix condition number {cond_p[bad]:.3g}"
+        else:
+            arms = (np.flatnonzero(serial[bad]) + 1).tolist()
+            kind = f"serial singularity of arm(s) {arms}: the joint cannot move the effector"
         raise SingularityError(
-            f"joint angles {np.degrees(angles[bad]).round(6).tolist()} deg are singular "
-            f"(rod-matrix condition number {cond_p[bad]:.3g})"
+            f"joint angles {np.degrees(angles[bad]).round(6).tolist()} deg are singular ({kind})"
         )
     return -np.linalg.solve(rods, j_theta[:, :, None] * np.eye(3)[None])

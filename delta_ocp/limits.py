@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +36,11 @@ class KinematicLimits:
     n_joints: int = 3
 
     def __post_init__(self) -> None:
+        integral = isinstance(self.n_joints, numbers.Integral) and not isinstance(
+            self.n_joints, bool
+        )
+        if not (integral and self.n_joints >= 1):
+            raise DeltaOCPError(f"n_joints must be an integer >= 1, got {self.n_joints!r}")
         if self.max_velocity_rad_s is None:
             raise DeltaOCPError("max_velocity_rad_s is required, got None")
         for name in ("max_velocity_rad_s", "max_acceleration_rad_s2", "max_jerk_rad_s3"):
@@ -73,7 +79,7 @@ class LimitCheck:
 
 
 def violation_ratios(peaks: SplinePeaks, limits: KinematicLimits) -> dict[int, np.ndarray]:
-    """Return {order: peak/limit - 1}, arrays of the peaks' shape (..., n, J), limited orders only."""
+    """Return {order: peak / limit - 1} for the limited orders, each shaped like the peaks."""
     return {k: peaks.by_order(k) / limits.by_order(k) - 1.0 for k in limits.active_orders}
 
 
@@ -82,8 +88,12 @@ def check_limits(
 ) -> LimitCheck:
     """Return the exact feasibility of each spline in the batch (peaks of shape (B, n, J)).
 
-    ``tolerance`` is the relative excess accepted as feasible (e.g. 1e-9).
+    Peaks of one spline, shape (n, J) (``JointSpline.peaks()``), are checked as a
+    batch of one. ``tolerance`` is the relative excess accepted as feasible (e.g. 1e-9).
     """
+    if peaks.velocity_rad_s.ndim == 2:
+        arrays = (peaks.velocity_rad_s, peaks.acceleration_rad_s2, peaks.jerk_rad_s3)
+        peaks = SplinePeaks(*(np.asarray(a)[None] for a in arrays))
     batch = peaks.velocity_rad_s.shape[0]
     ratios = {}
     for order in (1, 2, 3):

@@ -114,7 +114,7 @@ class JointSpline:
         return self.evaluate(times_s, 3)
 
     def sample(self, num: int = 501) -> dict[str, np.ndarray]:
-        """Return ``num`` evenly spaced samples: time_s (M,), position_rad ... jerk_rad_s3 (M, J)."""
+        """Return ``num`` evenly spaced samples: time_s (M,), position_rad..jerk_rad_s3 (M, J)."""
         if num < 2:
             raise DeltaOCPError(f"num must be >= 2, got {num!r}")
         t = np.linspace(0.0, self.duration_s, num)

@@ -1,0 +1,75 @@
+"""Shared, independent references for the kinematics, spline and peak tests.
+
+Nothing here calls the code under test: the spline reference builds the paper's
+Eq. (11) system directly in local time tau (not the package's normalised-time
+A0/A1/A2 structure) and the dense sampler evaluates plain polynomials with
+numpy.polynomial.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from numpy.polynomial import polynomial as P
+
+
+def _tau_row(degree: int, order: int, tau: float) -> np.ndarray:
+    """d^order/dtau^order of [1, tau, ..., tau^degree] at tau."""
+    return np.array(
+        [math.perm(m, order) * tau ** (m - order) if m >= order else 0.0 for m in range(degree + 1)]
+    )
+
+
+def reference_local_coefficients(knots_rad, segment_times_s, degrees) -> list[np.ndarray]:
+    """Solve the paper's Eq. (11) in local time; list of (d_k + 1, J), lowest power first."""
+    knots = np.asarray(knots_rad, dtype=float)
+    times = np.asarray(segment_times_s, dtype=float)
+    n = len(degrees)
+    offsets = np.concatenate([[0], np.cumsum([d + 1 for d in degrees])])
+    size = int(offsets[-1])
+    rows, rhs = [], []
+
+    def condition(entries, value):
+        row = np.zeros(size)
+        for seg, order, tau, sign in entries:
+            row[offsets[seg] : offsets[seg + 1]] += sign * _tau_row(degrees[seg], order, tau)
+        rows.append(row)
+        rhs.append(value)
+
+    zero = np.zeros(knots.shape[1])
+    condition([(0, 0, 0.0, 1.0)], knots[0])
+    condition([(0, 1, 0.0, 1.0)], zero)
+    condition([(0, 2, 0.0, 1.0)], zero)
+    for k in range(1, n):
+        left, right = k - 1, k
+        condition([(left, 0, times[left], 1.0)], knots[k])
+        condition([(right, 0, 0.0, 1.0)], knots[k])
+        for order in (1, 2):
+            condition([(left, order, times[left], 1.0), (right, order, 0.0, -1.0)], zero)
+    condition([(n - 1, 0, times[-1], 1.0)], knots[n])
+    condition([(n - 1, 1, times[-1], 1.0)], zero)
+    condition([(n - 1, 2, times[-1], 1.0)], zero)
+    assert len(rows) == size, "reference system is not square"
+    flat = np.linalg.solve(np.array(rows), np.array(rhs))
+    return [flat[offsets[k] : offsets[k + 1]] for k in range(n)]
+
+
+def dense_abs_max(coeffs_lowest_first: np.ndarray, order: int, num: int) -> np.ndarray:
+    """max over s in linspace(0, 1, num) of |p^(order)(s)|; coeffs (D + 1, K) -> (K,)."""
+    derivative = P.polyder(coeffs_lowest_first, order, axis=0)
+    s = np.linspace(0.0, 1.0, num)
+    return np.max(np.abs(P.polyval(s, derivative, tensor=True)), axis=-1)
+
+
+@pytest.fixture(scope="session")
+def reference_spline():
+    """The independent local-time Eq. (11) solver."""
+    return reference_local_coefficients
+
+
+@pytest.fixture(scope="session")
+def dense_max():
+    """The independent dense sampler of |p^(r)| on [0, 1]."""
+    return dense_abs_max
