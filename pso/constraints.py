@@ -99,19 +99,22 @@ def evaluate(objective: Objective, position: FloatArray) -> Evaluation:
     else:
         raw_f, raw_v = out, None
     f = _as_vector("objective value f", raw_f, n)
+    failed = ~np.isfinite(f)
     if raw_v is None:
         v = np.zeros(n)
     else:
         v = _as_vector("objective violation", raw_v, n)
-        if np.any(v < 0.0):
-            i = int(np.flatnonzero(v < 0.0)[0])
+        negative = v < 0.0
+        if negative.any():
+            i = int(np.flatnonzero(negative)[0])
             raise ValueError(
                 f"objective violation must be >= 0 (0 = feasible), "
                 f"got {float(v[i])!r} at particle {i}"
             )
-    failed = ~np.isfinite(f) | np.isnan(v)
-    f[failed] = np.inf
-    v[failed] = np.inf
+        failed |= np.isnan(v)
+    if failed.any():  # rare: skip the two masked writes on the common path
+        f[failed] = np.inf
+        v[failed] = np.inf
     return Evaluation(fitness=f, violation=v)
 
 
@@ -178,8 +181,20 @@ class ConstraintRule:
         """
         v = np.asarray(violation, dtype=np.float64)
         if self.constraint_handling == "death_penalty":
-            return np.zeros_like(v)
+            return np.zeros(v.shape)
         return np.where(self.feasible(v), 0.0, v)
+
+    def sort_key(self, fitness: float, violation: float) -> tuple[float, float]:
+        """Comparison key ``(rank_violation, handled_fitness)`` of one pair, as floats.
+
+        ``sort_key(a) < sort_key(b)`` (tuple order) is :meth:`is_better` for one pair of
+        non-NaN values, without NumPy's per-call overhead on scalars.
+        """
+        f, v = float(fitness), float(violation)
+        feasible = v <= self.feasibility_tol
+        if self.constraint_handling == "death_penalty":
+            return (0.0, f if feasible else self.infeasible_fitness)
+        return (0.0 if feasible else v, f)
 
     def is_better(
         self,
@@ -192,14 +207,23 @@ class ConstraintRule:
 
         Strict, so ties keep the reference (a personal best only moves on improvement).
         """
-        p_new = self.rank_violation(violation)
-        p_old = self.rank_violation(reference_violation)
         s_new = self.handled_fitness(fitness, violation)
         s_old = self.handled_fitness(reference_fitness, reference_violation)
+        if self.constraint_handling == "death_penalty":
+            # The first key is identically zero under the death penalty: only s decides.
+            return s_new < s_old
+        p_new = self.rank_violation(violation)
+        p_old = self.rank_violation(reference_violation)
         return (p_new < p_old) | ((p_new == p_old) & (s_new < s_old))
 
     def argbest(self, fitness: ArrayLike, violation: ArrayLike) -> int:
         """Index of the best of ``B`` pairs; the lowest index wins ties."""
+        if self.constraint_handling == "death_penalty":
+            handled = self.handled_fitness(fitness, violation)
+            i = int(handled.argmin())  # the first minimum, i.e. the lowest index on ties
+            # argmin would pick a NaN; leave that case to lexsort, which sorts NaN last.
+            if not np.isnan(handled[i]):
+                return i
         # lexsort sorts by the last key first and is stable, hence the lowest index on ties.
         order = np.lexsort(
             (self.handled_fitness(fitness, violation), self.rank_violation(violation))

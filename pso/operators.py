@@ -5,7 +5,7 @@ operator draws a fixed number of variates in a fixed order, so a seeded run is
 bit-reproducible. All operators are vectorised over particles.
 """
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -94,8 +94,8 @@ def compute_velocity(
     """Velocity update, paper Eq. (17), followed by the velocity clamp.
 
     ``V <- clip(w V + c1 r1 (P - X) + c2 r2 (G - X), -v_max, v_max)`` with ``r1, r2``
-    drawn i.i.d. U(0, 1) per particle *and* per dimension (two ``(B, d)`` draws, ``r1``
-    first).
+    drawn i.i.d. U(0, 1) per particle *and* per dimension, as one ``(2, B, d)`` draw with
+    ``r1 = draw[0]`` (the same variates as two ``(B, d)`` draws, ``r1`` first).
 
     Parameters
     ----------
@@ -111,16 +111,14 @@ def compute_velocity(
     -------
     ndarray, shape (B, d)
     """
-    shape = state.position.shape
-    r1 = rng.random(shape)
-    r2 = rng.random(shape)
     x = state.position
-    v = (
-        coefficients.w * state.velocity
-        + coefficients.c1 * r1 * (state.best_position - x)
-        + coefficients.c2 * r2 * (state.global_best_position - x)
-    )
-    return np.clip(v, -v_max, v_max)
+    # One (2, B, d) draw is the same stream as two consecutive (B, d) draws, r1 first.
+    r1, r2 = rng.random((2, *x.shape))
+    v = coefficients.w * state.velocity
+    v += coefficients.c1 * r1 * (state.best_position - x)
+    v += coefficients.c2 * r2 * (state.global_best_position - x)
+    # minimum/maximum: same values as np.clip for finite input, at a fraction of its cost.
+    return np.minimum(np.maximum(v, -v_max, out=v), v_max, out=v)
 
 
 @dataclass(frozen=True, eq=False)
@@ -170,9 +168,11 @@ def compute_position(
     check_choice("bound_handling", bound_handling, BOUND_HANDLINGS)
     lo, hi = box.lower, box.upper
     x = position + alpha * velocity
-    outside = (x < lo) | (x > hi)
     if bound_handling == "absorb":
-        return Move(position=np.clip(x, lo, hi), velocity=np.where(outside, 0.0, velocity))
+        clipped = np.minimum(np.maximum(x, lo), hi)
+        # For finite x, clipping changes a coordinate exactly when it is outside the box.
+        return Move(position=clipped, velocity=np.where(clipped != x, 0.0, velocity))
+    outside = (x < lo) | (x > hi)
 
     # Reflect: unfold the overshoot on a period-2*width sawtooth. s = (x - lo)/width has
     # k = floor(s) wall crossings; an odd k means the particle ends up travelling the other
@@ -186,7 +186,7 @@ def compute_position(
     new_x = np.where(outside, folded, x)
     new_v = np.where(outside & odd, -velocity, velocity)
     # The affine map can round one ulp past a bound; the invariant is exact containment.
-    return Move(position=np.clip(new_x, lo, hi), velocity=new_v)
+    return Move(position=np.minimum(np.maximum(new_x, lo), hi), velocity=new_v)
 
 
 def update_personal_best(state: SwarmState, rule: ConstraintRule) -> SwarmState:
@@ -202,13 +202,13 @@ def update_personal_best(state: SwarmState, rule: ConstraintRule) -> SwarmState:
     Returns
     -------
     SwarmState
-        Only ``best_position, best_fitness, best_violation`` differ.
+        Only ``best_position, best_fitness, best_violation`` differ. Built without
+        re-validation: each new field picks elementwise between two valid fields.
     """
     better = rule.is_better(
         state.fitness, state.violation, state.best_fitness, state.best_violation
     )
-    return replace(
-        state,
+    return state._evolve(
         best_position=np.where(better[:, None], state.position, state.best_position),
         best_fitness=np.where(better, state.fitness, state.best_fitness),
         best_violation=np.where(better, state.violation, state.best_violation),
@@ -224,19 +224,18 @@ def update_global_best(state: SwarmState, rule: ConstraintRule) -> SwarmState:
     Returns
     -------
     SwarmState
-        Only the ``global_best_*`` fields differ.
+        Only the ``global_best_*`` fields differ (the same state is returned when the
+        incumbent is kept). Built without re-validation: the new values are copied from
+        the valid personal bests.
     """
     i = rule.argbest(state.best_fitness, state.best_violation)
-    if not rule.is_better(
-        state.best_fitness[i],
-        state.best_violation[i],
-        state.global_best_fitness,
-        state.global_best_violation,
+    fitness, violation = float(state.best_fitness[i]), float(state.best_violation[i])
+    if not rule.sort_key(fitness, violation) < rule.sort_key(
+        state.global_best_fitness, state.global_best_violation
     ):
         return state
-    return replace(
-        state,
-        global_best_position=state.best_position[i],
-        global_best_fitness=state.best_fitness[i],
-        global_best_violation=state.best_violation[i],
+    return state._evolve(
+        global_best_position=state.best_position[i].copy(),
+        global_best_fitness=fitness,
+        global_best_violation=violation,
     )

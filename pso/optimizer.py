@@ -3,7 +3,7 @@
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Literal, get_args
 
 import numpy as np
@@ -28,7 +28,13 @@ from pso.operators import (
     update_personal_best,
     velocity_limit,
 )
-from pso.schedules import ConstantSchedule, ImprovedSchedule, Schedule
+from pso.schedules import (
+    Coefficients,
+    ConstantSchedule,
+    ImprovedSchedule,
+    Schedule,
+    coefficient_sequence,
+)
 from pso.state import SwarmState
 
 logger = logging.getLogger(__name__)
@@ -251,7 +257,8 @@ def minimize(
 
     start = time.perf_counter()
     rng = np.random.default_rng(seed)
-    v_max = velocity_limit(box, options.velocity_clamp_fraction)
+    with np.errstate(over="ignore"):  # an overflowing width is reported by _check_no_overflow
+        v_max = velocity_limit(box, options.velocity_clamp_fraction)
     logger.debug(
         "PSO start: variant=%s, d=%d, B=%d, N=%d, seed=%d",
         variant,
@@ -261,19 +268,26 @@ def minimize(
         seed,
     )
 
+    # Everything that does not change between iterations is computed and checked once here;
+    # the loop then builds its states without re-validating them (see SwarmState._evolve).
+    coefficients = coefficient_sequence(schedule, n_iterations)
+    _check_no_overflow(box, v_max, options.step_size, coefficients)
+
     position = sample_positions(rng, box, n_particles)
     velocity = sample_velocities(rng, v_max, n_particles)
     evaluation = evaluate(objective, position)
     state = init_swarm(position, velocity, evaluation, rule)
-    warned = _warn_if_penalty_too_small(rule, evaluation.fitness, evaluation.violation, False)
+    feasible = rule.feasible(evaluation.violation)
+    warned = _warn_if_penalty_too_small(rule, evaluation.fitness, feasible, False)
 
-    best_fitness = [_handled_global_best(state, rule)]
+    # Raw global-best values and feasible counts per instant; converted once after the loop.
+    best_fitness = [state.global_best_fitness]
     best_violation = [state.global_best_violation]
-    feasible_fraction = [float(np.mean(rule.feasible(state.violation)))]
+    feasible_count = [int(np.count_nonzero(feasible))]
     nit = 0
     stopped = False
     for n in range(n_iterations):
-        velocity = compute_velocity(state, schedule(n, n_iterations), rng, v_max)
+        velocity = compute_velocity(state, coefficients[n], rng, v_max)
         move = compute_position(
             state.position,
             velocity,
@@ -282,8 +296,9 @@ def minimize(
             bound_handling=options.bound_handling,
         )
         evaluation = evaluate(objective, move.position)
-        state = replace(
-            state,
+        # Valid by construction: the move is finite and inside the box (_check_no_overflow)
+        # and evaluate() returns fresh, sanitised (B,) arrays.
+        state = state._evolve(
             position=move.position,
             velocity=move.velocity,
             fitness=evaluation.fitness,
@@ -291,14 +306,17 @@ def minimize(
         )
         state = update_global_best(update_personal_best(state, rule), rule)
         nit = n + 1
-        warned = _warn_if_penalty_too_small(rule, evaluation.fitness, evaluation.violation, warned)
-        best_fitness.append(_handled_global_best(state, rule))
+        feasible = rule.feasible(evaluation.violation)
+        warned = _warn_if_penalty_too_small(rule, evaluation.fitness, feasible, warned)
+        best_fitness.append(state.global_best_fitness)
         best_violation.append(state.global_best_violation)
-        feasible_fraction.append(float(np.mean(rule.feasible(state.violation))))
+        feasible_count.append(int(np.count_nonzero(feasible)))
         if callback is not None and callback(nit, state):
             stopped = True
             break
 
+    history_best_violation = np.asarray(best_violation)
+    history_best_fitness = rule.handled_fitness(np.asarray(best_fitness), history_best_violation)
     success = bool(rule.feasible(state.global_best_violation))
     reason = (
         f"stopped by callback at iteration {nit}"
@@ -325,24 +343,42 @@ def minimize(
         seed=seed,
         variant=variant,
         options=options,
-        history_best_fitness=np.asarray(best_fitness),
-        history_best_violation=np.asarray(best_violation),
-        history_feasible_fraction=np.asarray(feasible_fraction),
+        history_best_fitness=history_best_fitness,
+        history_best_violation=history_best_violation,
+        history_feasible_fraction=np.asarray(feasible_count) / n_particles,
         wall_time_s=wall_time_s,
     )
 
 
-def _handled_global_best(state: SwarmState, rule: ConstraintRule) -> float:
-    return float(rule.handled_fitness(state.global_best_fitness, state.global_best_violation))
+def _check_no_overflow(
+    box: Box, v_max: FloatArray, step_size: float, coefficients: list[Coefficients]
+) -> None:
+    """Raise if a velocity or position update could overflow float64 in this box.
+
+    The loop relies on every velocity and position staying finite without checking them
+    each iteration. Bounds on the terms of Eq. (17)-(18): ``|w V| <= |w| v_max``,
+    ``|c r (P - X)| <= c * width`` and ``|X + alpha V| <= |lower| + |upper| + alpha v_max``.
+    """
+    w_max = max(abs(c.w) for c in coefficients)
+    c_max = max(c.c1 for c in coefficients) + max(c.c2 for c in coefficients)
+    with np.errstate(over="ignore"):
+        velocity_bound = w_max * v_max + abs(c_max) * box.width
+        position_bound = np.abs(box.lower) + np.abs(box.upper) + step_size * v_max
+    if not (np.all(np.isfinite(velocity_bound)) and np.all(np.isfinite(position_bound))):
+        raise ValueError(
+            "box too large for float64: lower, upper, step_size and the coefficients make "
+            f"velocity or position updates overflow (lower={box.lower.tolist()}, "
+            f"upper={box.upper.tolist()}, step_size={step_size!r})"
+        )
 
 
 def _warn_if_penalty_too_small(
-    rule: ConstraintRule, fitness: FloatArray, violation: FloatArray, already_warned: bool
+    rule: ConstraintRule, fitness: FloatArray, feasible: NDArray[np.bool_], already_warned: bool
 ) -> bool:
     """Log once if a feasible value reaches the death-penalty level (ranking breaks)."""
     if already_warned or rule.constraint_handling != "death_penalty":
         return already_warned
-    if np.any(rule.feasible(violation) & (fitness >= rule.infeasible_fitness)):
+    if (feasible & (fitness >= rule.infeasible_fitness)).any():
         logger.warning(
             "feasible objective values >= infeasible_fitness=%g: the death penalty cannot "
             "rank them above infeasible points; raise infeasible_fitness",

@@ -55,9 +55,15 @@ class Coefficients:
 
 
 class Schedule(Protocol):
-    """Anything that maps ``(n, N)`` to the :class:`Coefficients` of update ``n``."""
+    """Anything that maps ``(n, N)`` to the :class:`Coefficients` of update ``n``.
+
+    ``table(N)`` gives the same values for all updates ``n = 0..N-1`` at once (the
+    optimiser computes the whole schedule before its loop).
+    """
 
     def __call__(self, n: int, n_iterations: int) -> Coefficients: ...
+
+    def table(self, n_iterations: int) -> tuple[FloatArray, FloatArray, FloatArray]: ...
 
 
 def _progress(n: ArrayLike, n_iterations: int) -> FloatArray:
@@ -148,6 +154,15 @@ class ImprovedSchedule:
             c2=sine_squared_social(n, n_iterations),
         )
 
+    def table(self, n_iterations: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``(w, c1, c2)`` of every update ``n = 0..N-1``, each of shape (N,)."""
+        n = np.arange(check_int("n_iterations", n_iterations, minimum=1))
+        return (
+            np.asarray(linear_inertia(n, n_iterations, self.w_max, self.w_min)),
+            np.asarray(sine_squared_cognitive(n, n_iterations)),
+            np.asarray(sine_squared_social(n, n_iterations)),
+        )
+
 
 @dataclass(frozen=True)
 class ConstantSchedule:
@@ -175,3 +190,39 @@ class ConstantSchedule:
         """Same coefficients for every ``n`` (``n`` is still range-checked)."""
         _progress(n, n_iterations)
         return Coefficients(w=self.w, c1=self.c1, c2=self.c2)
+
+    def table(self, n_iterations: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``(w, c1, c2)`` of every update ``n = 0..N-1``, each of shape (N,)."""
+        big_n = check_int("n_iterations", n_iterations, minimum=1)
+        return (np.full(big_n, self.w), np.full(big_n, self.c1), np.full(big_n, self.c2))
+
+
+def coefficient_sequence(schedule: Schedule, n_iterations: int) -> list[Coefficients]:
+    """The :class:`Coefficients` of updates ``n = 0..N-1``, from one ``schedule.table(N)``.
+
+    Equivalent to ``[schedule(n, N) for n in range(N)]`` but vectorised: the table is
+    validated once as a whole instead of once per update.
+
+    Raises
+    ------
+    ValueError
+        If the table does not have shape (N,) per coefficient or holds a non-finite value.
+    """
+    big_n = check_int("n_iterations", n_iterations, minimum=1)
+    columns = {}
+    for name, values in zip(("w", "c1", "c2"), schedule.table(big_n), strict=True):
+        arr = np.asarray(values, dtype=np.float64)
+        if arr.shape != (big_n,):
+            raise ValueError(f"schedule table {name} must have shape ({big_n},), got {arr.shape}")
+        bad = np.flatnonzero(~np.isfinite(arr))
+        if bad.size:
+            i = int(bad[0])
+            raise ValueError(f"{name} must be finite, got {float(arr[i])!r} at n={i}")
+        columns[name] = arr.tolist()
+    sequence = []
+    for w, c1, c2 in zip(columns["w"], columns["c1"], columns["c2"], strict=True):
+        # Already checked above (finite Python floats): skip the per-record check_real.
+        coefficients = object.__new__(Coefficients)
+        coefficients.__dict__.update(w=w, c1=c1, c2=c2)
+        sequence.append(coefficients)
+    return sequence

@@ -12,8 +12,12 @@ FloatArray = NDArray[np.float64]
 class SwarmState:
     """Everything the PSO update needs, for ``B`` particles in ``d`` dimensions.
 
-    All arrays are stored as read-only float64 copies, so a state can be kept (e.g. by a
-    callback) without later iterations mutating it. Fitness values here are the *raw*
+    All arrays are read-only float64 arrays that alias no caller's buffer, so a state can
+    be kept (e.g. by a callback) without later iterations mutating it. Constructing a state
+    copies and validates every field; the operators of :mod:`pso.operators` and
+    :func:`pso.minimize` derive new states from a valid one through an unchecked private
+    path (``_evolve``), because what they compute is valid by construction and re-checking
+    it every iteration was most of the loop's cost. Fitness values here are the *raw*
     objective values; the constraint rule (:class:`pso.constraints.ConstraintRule`) turns
     ``(fitness, violation)`` into the comparison used for the best updates.
 
@@ -82,6 +86,25 @@ class SwarmState:
         object.__setattr__(self, "global_best_position", global_best_position)
         object.__setattr__(self, "global_best_fitness", gbf)
         object.__setattr__(self, "global_best_violation", gbv)
+
+    def _evolve(self, **changes: object) -> "SwarmState":
+        """Return a copy of this state with ``changes`` applied, *without* validation.
+
+        Private fast path of the operators (``dataclasses.replace`` re-copies and
+        re-validates all ten fields). The caller guarantees that each changed value is
+        valid (shape, finiteness, sign, as checked by ``__post_init__``), that arrays are
+        float64 and owned by nobody else (they are made read-only here, not copied), and
+        that the scalar fields are Python floats.
+        """
+        for value in changes.values():
+            if isinstance(value, np.ndarray):
+                value.flags.writeable = False
+        new = object.__new__(SwarmState)
+        # Frozen dataclasses only block __setattr__; filling __dict__ skips __post_init__.
+        fields = new.__dict__
+        fields.update(self.__dict__)
+        fields.update(changes)
+        return new
 
     @property
     def n_particles(self) -> int:

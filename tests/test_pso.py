@@ -360,3 +360,135 @@ def test_warns_when_death_penalty_is_below_feasible_values(caplog):
         )
     assert len(caplog.records) == 1
     assert "infeasible_fitness=5" in caplog.records[0].getMessage()
+
+
+# --- the unchecked fast path against the validated public API -----------------------------
+
+
+def _reference_minimize(objective, lower, upper, variant, options, seed):
+    """The loop written the slow, fully checked way, as an independent reference.
+
+    Every state goes through ``dataclasses.replace`` (copy + full validation), the schedule
+    is called once per update, the best updates are written out with ``np.lexsort`` on the
+    rule's two keys, and the histories are computed per iteration.
+    """
+    box = pso.Box(lower=lower, upper=upper)
+    rule = options.constraint_rule()
+    schedule = options.schedule(variant)
+    b, n_iter = options.n_particles, options.n_iterations
+    rng = np.random.default_rng(seed)
+    v_max = pso.velocity_limit(box, options.velocity_clamp_fraction)
+    x = pso.sample_positions(rng, box, b)
+    v = pso.sample_velocities(rng, v_max, b)
+    state = pso.init_swarm(x, v, pso.evaluate(objective, x), rule)
+
+    def key(f, viol):
+        return rule.rank_violation(viol), rule.handled_fitness(f, viol)
+
+    def record(s):
+        hist_f.append(float(rule.handled_fitness(s.global_best_fitness, s.global_best_violation)))
+        hist_v.append(s.global_best_violation)
+        hist_frac.append(float(np.mean(rule.feasible(s.violation))))
+
+    hist_f, hist_v, hist_frac = [], [], []
+    record(state)
+    for n in range(n_iter):
+        velocity = pso.compute_velocity(state, schedule(n, n_iter), rng, v_max)
+        move = pso.compute_position(
+            state.position,
+            velocity,
+            box,
+            step_size=options.step_size,
+            bound_handling=options.bound_handling,
+        )
+        ev = pso.evaluate(objective, move.position)
+        state = dataclasses.replace(
+            state,
+            position=move.position,
+            velocity=move.velocity,
+            fitness=ev.fitness,
+            violation=ev.violation,
+        )
+        (p_new, s_new), (p_old, s_old) = (
+            key(ev.fitness, ev.violation),
+            key(state.best_fitness, state.best_violation),
+        )
+        better = (p_new < p_old) | ((p_new == p_old) & (s_new < s_old))
+        state = dataclasses.replace(
+            state,
+            best_position=np.where(better[:, None], state.position, state.best_position),
+            best_fitness=np.where(better, state.fitness, state.best_fitness),
+            best_violation=np.where(better, state.violation, state.best_violation),
+        )
+        p, s = key(state.best_fitness, state.best_violation)
+        i = np.lexsort((s, p))[0]
+        (pg,), (sg,) = key([state.global_best_fitness], [state.global_best_violation])
+        if p[i] < pg or (p[i] == pg and s[i] < sg):
+            state = dataclasses.replace(
+                state,
+                global_best_position=state.best_position[i],
+                global_best_fitness=state.best_fitness[i],
+                global_best_violation=state.best_violation[i],
+            )
+        record(state)
+    return state, np.array(hist_f), np.array(hist_v), np.array(hist_frac)
+
+
+def sometimes_failing_hyperbola(x):
+    f, viol = hyperbola(x)
+    return np.where(x[:, 0] > 2.5, np.nan, f), viol
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.parametrize("handling", HANDLINGS)
+@pytest.mark.parametrize("bound_handling", ["absorb", "reflect"])
+def test_fast_loop_bit_identical_to_validated_reference(variant, handling, bound_handling):
+    opts = PSOOptions(
+        n_particles=12,
+        n_iterations=60,
+        constraint_handling=handling,
+        bound_handling=bound_handling,
+    )
+    lo, hi = [0.1, 0.1], [3.0, 3.0]
+    res = minimize(sometimes_failing_hyperbola, lo, hi, variant=variant, options=opts, seed=11)
+    state, hist_f, hist_v, hist_frac = _reference_minimize(
+        sometimes_failing_hyperbola, lo, hi, variant, opts, seed=11
+    )
+    np.testing.assert_array_equal(res.x, state.global_best_position)
+    assert (res.fun, res.violation) == (state.global_best_fitness, state.global_best_violation)
+    np.testing.assert_array_equal(res.history_best_fitness, hist_f)
+    np.testing.assert_array_equal(res.history_best_violation, hist_v)
+    np.testing.assert_array_equal(res.history_feasible_fraction, hist_frac)
+
+
+def test_states_from_the_unchecked_path_pass_validation_and_stay_frozen():
+    kept = []
+
+    def callback(iteration, state):
+        # Rebuilding through the public constructor re-runs every check of __post_init__.
+        fields = {f.name: getattr(state, f.name) for f in dataclasses.fields(state)}
+        pso.SwarmState(**fields)
+        for name, value in fields.items():
+            if isinstance(value, np.ndarray):
+                assert not value.flags.writeable, name
+            else:
+                assert type(value) is float, name
+        kept.append((state, {k: np.copy(v) for k, v in fields.items()}))
+
+    minimize(
+        sometimes_failing_hyperbola,
+        [0.1, 0.1],
+        [3.0, 3.0],
+        options=PSOOptions(n_iterations=25, bound_handling="reflect"),
+        seed=0,
+        callback=callback,
+    )
+    assert len(kept) == 25
+    for state, snapshot in kept:  # later iterations never wrote into earlier states
+        for name, value in snapshot.items():
+            np.testing.assert_array_equal(getattr(state, name), value)
+
+
+def test_box_that_would_overflow_float64_is_rejected():
+    with pytest.raises(ValueError, match="box too large for float64"):
+        minimize(sphere, [-1e308, 0.0], [1e308, 1.0], seed=0)

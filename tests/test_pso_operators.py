@@ -264,3 +264,30 @@ def test_state_is_immutable_and_validated():
         dataclasses.replace(state, violation=[0.0, -1.0])
     with pytest.raises(ValueError, match="position must be finite"):
         dataclasses.replace(state, position=[[np.nan], [0.0]])
+
+
+@pytest.mark.parametrize("handling", ["death_penalty", "graded"])
+def test_sort_key_and_argbest_agree_with_the_array_comparison(handling):
+    rule = ConstraintRule(constraint_handling=handling, feasibility_tol=1e-3)
+    rng = np.random.default_rng(8)
+    # Few distinct values, so that exact ties in both keys are frequent.
+    f = rng.choice([-1.0, 0.0, 2.0, np.inf], size=400)
+    v = rng.choice([0.0, 5e-4, 0.1, 0.3, np.inf], size=400)
+    f_ref, v_ref = f[::-1].copy(), v[::-1].copy()
+    better = rule.is_better(f, v, f_ref, v_ref)
+    by_key = [
+        rule.sort_key(a, b) < rule.sort_key(a_ref, b_ref)
+        for a, b, a_ref, b_ref in zip(f, v, f_ref, v_ref, strict=True)
+    ]
+    np.testing.assert_array_equal(better, by_key)
+    for start in range(0, 400, 20):
+        fs, vs = f[start : start + 20], v[start : start + 20]
+        keys = [rule.sort_key(a, b) for a, b in zip(fs, vs, strict=True)]
+        # min() returns the first of equal minima: the lowest index, as argbest documents.
+        assert rule.argbest(fs, vs) == keys.index(min(keys))
+
+
+def test_death_penalty_argbest_never_picks_nan():
+    rule = ConstraintRule()
+    assert rule.argbest([np.nan, 2.0, 1.0, 1.0], [0.0, 0.0, 0.0, 0.0]) == 2
+    assert rule.argbest([np.nan, 5.0], [0.0, 1.0]) == 1  # infeasible 1e6 beats NaN

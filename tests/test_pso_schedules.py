@@ -11,6 +11,7 @@ import pytest
 from pso import (
     ConstantSchedule,
     ImprovedSchedule,
+    coefficient_sequence,
     linear_inertia,
     sine_squared_cognitive,
     sine_squared_social,
@@ -87,3 +88,28 @@ def test_schedule_validation_names_field():
         ConstantSchedule(c1=-1)
     with pytest.raises(ValueError, match="n_iterations must be >= 1, got 0"):
         linear_inertia(0, 0, 0.9, 0.4)
+
+
+@pytest.mark.parametrize("schedule", [ImprovedSchedule(), ConstantSchedule(w=0.5, c1=1.0, c2=3.0)])
+@pytest.mark.parametrize("n_iterations", [1, 7, N])
+def test_vectorised_sequence_equals_per_update_calls(schedule, n_iterations):
+    sequence = coefficient_sequence(schedule, n_iterations)
+    assert len(sequence) == n_iterations
+    for n, coefficients in enumerate(sequence):
+        assert coefficients == schedule(n, n_iterations)
+        assert all(type(getattr(coefficients, k)) is float for k in ("w", "c1", "c2"))
+
+
+def test_sequence_rejects_a_bad_table():
+    class Broken:
+        def table(self, n_iterations):
+            w = np.full(n_iterations, 0.5)
+            w[3] = np.inf
+            return w, np.ones(n_iterations), np.ones(n_iterations)
+
+    with pytest.raises(ValueError, match=re.escape("w must be finite, got inf at n=3")):
+        coefficient_sequence(Broken(), 5)
+    with pytest.raises(ValueError, match=re.escape("c1 must have shape (5,), got (4,)")):
+        coefficient_sequence(
+            type("Short", (), {"table": lambda self, n: (np.ones(n), np.ones(4), np.ones(n))})(), 5
+        )
