@@ -32,6 +32,7 @@ from .kinematics import (
 )
 from .kinematics_symbolic import build_fk_function, build_ik_function
 from .limits import KinematicLimits, LimitCheck, check_limits, violation_ratios
+from .nlp import certify_by_scaling, solve_ipopt
 from .path import PAPER_KEY_POINTS_MM, GatePath, gate_path
 from .peaks import SplinePeaks, exact_peaks
 from .problem import SegmentTimeProblem, SwarmEvaluation, paper_problem
@@ -44,6 +45,7 @@ from .spline_system import (
     solve_coefficients,
     spline_structure,
 )
+from .swarm import solve_pso
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
@@ -73,6 +75,7 @@ __all__ = [
     "build_coefficient_function",
     "build_fk_function",
     "build_ik_function",
+    "certify_by_scaling",
     "check_limits",
     "exact_peaks",
     "fit_spline",
@@ -84,6 +87,8 @@ __all__ = [
     "paper_problem",
     "solve",
     "solve_coefficients",
+    "solve_ipopt",
+    "solve_pso",
     "spline_structure",
     "violation_ratios",
 ]
