@@ -1,0 +1,24 @@
+"""experiments: the ``delta-ocp`` command that turns TOML configs into CSV tables and plots.
+
+Modules, one concept each:
+
+- :mod:`~experiments.config`: TOML -> validated frozen dataclasses (schema and defaults
+  in its docstring and in ``configs/README.md``); every case's problem is built at load.
+- :mod:`~experiments.runner`: plan case × solver × seed runs, execute them (``jobs``
+  processes), resumable.
+- :mod:`~experiments.store`: the durable run journal (``runs.csv``, ``histories.jsonl``).
+- :mod:`~experiments.tables`: ``summary.csv``, the paper's Tables 2 and 3 side by side,
+  the reduction against 0.1 s per segment, ``report.md``.
+- :mod:`~experiments.plots`: the paper's figures, regenerated from the CSV/JSONL files.
+- :mod:`~experiments.provenance`: ``meta.json``.
+- :mod:`~experiments.paper`: the paper's published numbers.
+- :mod:`~experiments.cli`: ``delta-ocp run | ik | check`` (also ``python -m experiments``).
+"""
+
+import logging
+
+from .config import ConfigError, ExperimentConfig, load_config, parse_config
+
+logging.getLogger(__name__).addHandler(logging.NullHandler())
+
+__all__ = ["ConfigError", "ExperimentConfig", "load_config", "parse_config"]

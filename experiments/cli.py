@@ -1,0 +1,320 @@
+"""The ``delta-ocp`` command line: ``run``, ``ik`` and ``check``.
+
+Exit codes: 0 done, 2 bad input (one ``error: ...`` line on stderr, nothing
+written), 130 interrupted (the rows finished so far are kept; rerun with
+``--resume``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.resources
+import logging
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from delta_ocp import DeltaOCPError, inverse_kinematics
+
+from .config import ConfigError, ExperimentConfig, load_config, parse_config
+
+__all__ = ["default_config_text", "main", "resolve_config"]
+
+logger = logging.getLogger("experiments")
+
+DEFAULT_CONFIG = "paper"
+#: Test hook: stop a ``run`` after this many new rows, as an interrupt would.
+STOP_AFTER_ENV = "DELTA_OCP_STOP_AFTER_ROWS"
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+
+
+class _Parser(argparse.ArgumentParser):
+    """ArgumentParser whose usage errors are one line, like the config errors."""
+
+    def error(self, message):
+        self.exit(EXIT_BAD_INPUT, f"error: {message} (see {self.prog} --help)\n")
+
+
+def shipped_configs() -> list[str]:
+    """Names of the configs shipped in ``experiments/configs``."""
+    folder = importlib.resources.files("experiments") / "configs"
+    return sorted(
+        p.name.removesuffix(".toml") for p in folder.iterdir() if p.name.endswith(".toml")
+    )
+
+
+def default_config_text(name: str = DEFAULT_CONFIG) -> str:
+    """Return the text of the shipped config ``name`` (package data, any working directory)."""
+    resource = importlib.resources.files("experiments") / "configs" / f"{name}.toml"
+    return resource.read_text(encoding="utf-8")
+
+
+def resolve_config(spec: str | None) -> tuple[ExperimentConfig, str]:
+    """Return (config, description) for a path, a shipped config's name, or None (the default)."""
+    if spec is None:
+        return parse_config(default_config_text()), f"shipped config {DEFAULT_CONFIG!r}"
+    path = Path(spec)
+    if path.is_file():
+        return load_config(path), str(path)
+    if not path.suffix and spec in shipped_configs():
+        return parse_config(default_config_text(spec)), f"shipped config {spec!r}"
+    raise ConfigError(
+        f"config {spec!r} is neither a file nor a shipped config ({', '.join(shipped_configs())})"
+    )
+
+
+def _build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="delta-ocp",
+        description="Time-optimal Delta-robot trajectories: run experiments, IK, exact checks.",
+    )
+    parser.add_argument(
+        "-v",
+        "--verbose",
+        action="count",
+        default=0,
+        help="log progress (-v info, -vv debug) to stderr",
+    )
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    run = commands.add_parser("run", help="run a config's cases × solvers × seeds")
+    run.add_argument(
+        "config",
+        nargs="?",
+        default=None,
+        help="TOML file or shipped config name (default: the paper reproduction)",
+    )
+    run.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="output folder (default: results/<name>/ in the current directory)",
+    )
+    run.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    run.add_argument(
+        "--resume",
+        action="store_true",
+        help="keep the rows already in the output folder, run only the missing ones",
+    )
+    run.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    run.add_argument(
+        "-v", "--verbose", action="count", default=0, dest="verbose_sub", help=argparse.SUPPRESS
+    )
+
+    ik = commands.add_parser("ik", help="joint angles (deg) of a Cartesian point (mm)")
+    for axis in "XYZ":
+        ik.add_argument(axis.lower(), type=float, metavar=axis, help=f"{axis} (mm)")
+    ik.add_argument("--config", default=None, help="config whose [robot] to use (default: paper)")
+    ik.add_argument(
+        "-v", "--verbose", action="count", default=0, dest="verbose_sub", help=argparse.SUPPRESS
+    )
+
+    check = commands.add_parser("check", help="exact peaks and violation of given segment times")
+    check.add_argument(
+        "config",
+        nargs="?",
+        default=None,
+        help="TOML file or shipped config name (default: the paper reproduction)",
+    )
+    check.add_argument(
+        "--times",
+        type=float,
+        nargs="+",
+        required=True,
+        metavar="T",
+        help="segment times t_1 ... t_n (s)",
+    )
+    check.add_argument("--case", default=None, help="case id (default: every case)")
+    check.add_argument(
+        "-v", "--verbose", action="count", default=0, dest="verbose_sub", help=argparse.SUPPRESS
+    )
+    return parser
+
+
+def _stop_after_rows() -> int | None:
+    value = os.environ.get(STOP_AFTER_ENV)
+    if not value:
+        return None
+    try:
+        rows = int(value)
+    except ValueError:
+        raise ConfigError(f"{STOP_AFTER_ENV} must be an integer, got {value!r}") from None
+    return rows
+
+
+def _command_run(args, argv) -> int:
+    from .runner import run_experiment
+    from .tables import SUMMARY_FILE
+
+    if args.jobs < 1:
+        raise ConfigError(f"--jobs must be >= 1, got {args.jobs}")
+    # Everything is validated (every case's problem built) before the folder exists.
+    config, source = resolve_config(args.config)
+    out_dir = args.out if args.out is not None else Path("results") / config.name
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ConfigError(f"--out {str(out_dir)!r} exists and is not a folder")
+    stop_after = _stop_after_rows()
+    logger.info("running %s into %s", source, out_dir)
+    config_path = Path(args.config) if args.config and Path(args.config).is_file() else None
+    outcome = run_experiment(
+        config,
+        out_dir,
+        jobs=args.jobs,
+        resume=args.resume,
+        plots=False if args.no_plots else None,
+        stop_after_rows=stop_after,
+        config_path=config_path,
+        command_line=["delta-ocp", *argv],
+    )
+    import pandas as pd
+
+    summary = pd.read_csv(outcome.out_dir / SUMMARY_FILE)
+    print(_summary_text(summary))
+    print(
+        f"{outcome.n_rows} runs ({outcome.n_new_rows} new) in {outcome.wall_time_s:.1f} s; "
+        f"results in {outcome.out_dir}/ (report.md, runs.csv, summary.csv, plots/)"
+    )
+    return 0
+
+
+def _summary_text(summary) -> str:
+    columns = [
+        ("case", "case", "{}"),
+        ("solver", "solver", "{}"),
+        ("runs", "runs", "{:d}"),
+        ("feasible", "feasible_fraction", "{:.0%}"),
+        ("best cert. (s)", "best_certified_total_time_s", "{:.6f}"),
+        ("median (s)", "median_total_time_s", "{:.6f}"),
+        ("worst (s)", "worst_total_time_s", "{:.6f}"),
+        ("gap (%)", "gap_median_to_best_certified_pct", "{:.3f}"),
+        ("wall (s)", "median_wall_time_s", "{:.3f}"),
+    ]
+    table = [[title for title, _, _ in columns]]
+    for _, row in summary.iterrows():
+        cells = []
+        for _, key, fmt in columns:
+            value = row[key]
+            if isinstance(value, float) and np.isnan(value):
+                cells.append("–")
+            else:
+                cells.append(fmt.format(int(value) if fmt == "{:d}" else value))
+        table.append(cells)
+    widths = [max(len(r[i]) for r in table) for i in range(len(columns))]
+    lines = ["  ".join(cell.rjust(w) for cell, w in zip(r, widths, strict=True)) for r in table]
+    lines.insert(1, "  ".join("-" * w for w in widths))
+    return "\n".join(lines)
+
+
+def _command_ik(args) -> int:
+    config, _ = resolve_config(args.config)
+    point = np.array([args.x, args.y, args.z])
+    try:
+        angles = inverse_kinematics(point, config.robot.geometry())
+    except DeltaOCPError as exc:
+        raise ConfigError(f"point {point.tolist()} mm: {exc}") from exc
+    degrees = np.degrees(angles)
+    print(
+        f"point ({args.x:g}, {args.y:g}, {args.z:g}) mm -> joint angles (deg): "
+        + " ".join(f"{a:.4f}" for a in degrees)
+    )
+    return 0
+
+
+def _command_check(args) -> int:
+    config, _ = resolve_config(args.config)
+    cases = [config.case(args.case)] if args.case else list(config.cases)
+    times = np.array(args.times, dtype=float)
+    for case in cases:
+        problem = config.problem(case)
+        if times.shape != (problem.n_segments,):
+            raise ConfigError(
+                f"--times must give {problem.n_segments} segment times for case {case.id}, "
+                f"got {times.size}"
+            )
+        if not np.all(np.isfinite(times) & (times > 0.0)):
+            raise ConfigError(f"--times must be finite and > 0, got {times.tolist()}")
+        print(_check_text(case, problem, times))
+    return 0
+
+
+def _check_text(case, problem, times) -> str:
+    evaluation = problem.evaluate(times[None])
+    peaks, check = evaluation.peaks, evaluation.check
+    limits = problem.limits
+    low, high = problem.time_bounds_s
+    lines = [
+        f"case {case.id}: {'-'.join(map(str, problem.degrees))} spline, "
+        f"t = ({', '.join(f'{t:g}' for t in times)}) s, total {times.sum():.6g} s",
+    ]
+    if np.any(times < low) or np.any(times > high):
+        lines.append(f"  note: some times lie outside the config's bounds [{low:g}, {high:g}] s")
+    lines.append("  segment  joint   |q'| (rad/s)  |q''| (rad/s²)  |q'''| (rad/s³)")
+    for k in range(problem.n_segments):
+        for j in range(peaks.velocity_rad_s.shape[-1]):
+            lines.append(
+                f"  {k + 1:7d}  {j + 1:5d}  {peaks.velocity_rad_s[0, k, j]:13.6f}  "
+                f"{peaks.acceleration_rad_s2[0, k, j]:14.6f}  {peaks.jerk_rad_s3[0, k, j]:15.3f}"
+            )
+    for order, name, unit, ratio in (
+        (1, "velocity", "rad/s", check.velocity_ratio[0]),
+        (2, "acceleration", "rad/s²", check.acceleration_ratio[0]),
+        (3, "jerk", "rad/s³", check.jerk_ratio[0]),
+    ):
+        values = peaks.by_order(order)[0]
+        k, j = np.unravel_index(np.argmax(values), values.shape)
+        limit = limits.by_order(order)
+        limit_text = (
+            "not limited"
+            if limit is None
+            else (f"limit {float(np.max(limit)):g} {unit}, ratio {ratio:.6f}")
+        )
+        lines.append(
+            f"  max |{name}| {values[k, j]:.6f} {unit} (segment {k + 1}, joint {j + 1}); "
+            f"{limit_text}"
+        )
+    violation = float(check.max_violation[0])
+    verdict = "feasible" if check.feasible[0] else "INFEASIBLE"
+    lines.append(f"  max_violation = {violation:.6g} ({100 * violation:.4f} %): {verdict}")
+    return "\n".join(lines)
+
+
+def _configure_logging(verbosity: int) -> None:
+    level = logging.WARNING if verbosity <= 0 else logging.INFO if verbosity == 1 else logging.DEBUG
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
+    root = logging.getLogger()
+    root.handlers[:] = [h for h in root.handlers if not getattr(h, "_delta_ocp_cli", False)]
+    handler._delta_ocp_cli = True
+    root.addHandler(handler)
+    root.setLevel(level)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line ``argv`` (default ``sys.argv[1:]``); return the exit code."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = _build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse exits on --help and on usage errors
+        return int(exc.code or 0)
+    _configure_logging(args.verbose + args.verbose_sub)
+    try:
+        if args.command == "run":
+            return _command_run(args, argv)
+        if args.command == "ik":
+            return _command_ik(args)
+        return _command_check(args)
+    except (ConfigError, DeltaOCPError) as exc:
+        message = " ".join(str(exc).split())
+        print(f"error: {message}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt as exc:
+        detail = f" ({exc})" if str(exc) else ""
+        print(
+            f"interrupted{detail}; finished rows are kept, rerun with --resume to complete",
+            file=sys.stderr,
+        )
+        return EXIT_INTERRUPTED

@@ -1,0 +1,497 @@
+"""Experiment configuration: TOML text validated into frozen dataclasses.
+
+Schema (units in the names; every key not listed here is an error)::
+
+    name = "paper"                       # required; default output folder results/<name>/
+    plots = true                         # default true: write the PNG figures
+
+    [robot]                              # optional; defaults = the paper's robot (Table 1)
+    base_radius_mm = 205.0               # R
+    effector_radius_mm = 50.0            # r
+    upper_arm_mm = 400.0                 # L1
+    lower_arm_mm = 1000.0                # L2
+    joint_limits_deg = [-40.0, 80.0]
+    arm_angles_deg = [0.0, 120.0, 240.0]
+
+    [task]                               # or [[tasks]] (a sweep over tasks)
+    name = "task0"                       # optional; default "task<i>"
+    points_mm = [[x, y, z], ...]         # required; n + 1 key points in path order
+    degrees = [4, 3, 3, 4]               # default 4-3-3-4
+
+    [limits]                             # or [[limits]] (a sweep over limit sets)
+    name = "limits0"                     # optional; default "limits<j>"
+    max_velocity_rad_s = 10.0            # required
+    max_acceleration_rad_s2 = 400.0      # optional (default: not limited)
+    max_jerk_rad_s3 = 20000.0            # optional (default: not limited)
+    segment_time_bounds_s = [0.05, 0.1]  # default [0.05, 0.1]
+
+    [solvers.improved_pso]               # at least one solver table is required
+    seeds = 30                           # int n -> seeds 0..n-1, or an explicit list; default 30
+    particles = 20                       # PSOOptions.n_particles, default 20
+    iterations = 200                     # PSOOptions.n_iterations, default 200
+    # ...and any other pso.PSOOptions field (w_max, w_min, step_size,
+    # velocity_clamp_fraction, bound_handling, constraint_handling, infeasible_fitness, ...)
+
+    [solvers.standard_pso]               # same keys as improved_pso
+    [solvers.ipopt]                      # seeds, plus keyword options of delta_ocp.nlp.solve_ipopt
+
+Every task × limit-set combination is a *case* with the stable id
+``"<task name>-<limits name>"`` (e.g. ``"task0-limits1"``); cases are ordered
+tasks first, then limit sets, as written in the file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.util
+import inspect
+import math
+import numbers
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from delta_ocp import DeltaGeometry, DeltaOCPError, KinematicLimits, inverse_kinematics
+from delta_ocp.problem import SegmentTimeProblem
+from delta_ocp.solvers import SOLVER_NAMES
+from delta_ocp.spline_system import spline_structure
+
+__all__ = [
+    "Case",
+    "ConfigError",
+    "ExperimentConfig",
+    "LimitsConfig",
+    "RobotConfig",
+    "SolverConfig",
+    "TaskConfig",
+    "load_config",
+    "parse_config",
+]
+
+PSO_SOLVERS = ("improved_pso", "standard_pso")
+DEFAULT_SEEDS = 30
+DEFAULT_TIME_BOUNDS_S = (0.05, 0.1)
+DEFAULT_DEGREES = (4, 3, 3, 4)
+_NAME_PATTERN = re.compile(r"^[A-Za-z0-9_.]+$")
+# Config names for PSOOptions fields the config spells differently.
+_PSO_RENAMED = {"particles": "n_particles", "iterations": "n_iterations"}
+
+
+class ConfigError(ValueError):
+    """An invalid configuration; the message names the field and the value."""
+
+
+# --- records ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """Delta robot geometry, mm and degrees (defaults: the paper's robot)."""
+
+    base_radius_mm: float = 205.0
+    effector_radius_mm: float = 50.0
+    upper_arm_mm: float = 400.0
+    lower_arm_mm: float = 1000.0
+    joint_limits_deg: tuple[float, float] = (-40.0, 80.0)
+    arm_angles_deg: tuple[float, float, float] = (0.0, 120.0, 240.0)
+
+    def geometry(self) -> DeltaGeometry:
+        """Return the :class:`DeltaGeometry` (radians inside)."""
+        return DeltaGeometry.from_degrees(
+            self.base_radius_mm,
+            self.effector_radius_mm,
+            self.upper_arm_mm,
+            self.lower_arm_mm,
+            arm_angles_deg=self.arm_angles_deg,
+            joint_limits_deg=self.joint_limits_deg,
+        )
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """Key points (n + 1, 3) mm in path order and the degree of each of the n segments."""
+
+    name: str
+    points_mm: tuple[tuple[float, float, float], ...]
+    degrees: tuple[int, ...] = DEFAULT_DEGREES
+
+
+@dataclass(frozen=True)
+class LimitsConfig:
+    """Joint limits (None = not limited) and the bounds of every segment time, s."""
+
+    name: str
+    max_velocity_rad_s: float
+    max_acceleration_rad_s2: float | None = None
+    max_jerk_rad_s3: float | None = None
+    segment_time_bounds_s: tuple[float, float] = DEFAULT_TIME_BOUNDS_S
+
+    def kinematic_limits(self) -> KinematicLimits:
+        """Return the :class:`KinematicLimits` record."""
+        return KinematicLimits(
+            self.max_velocity_rad_s, self.max_acceleration_rad_s2, self.max_jerk_rad_s3
+        )
+
+
+@dataclass(frozen=True)
+class SolverConfig:
+    """One solver: its name, seeds and its own options as sorted (key, value) pairs."""
+
+    name: str
+    seeds: tuple[int, ...]
+    option_items: tuple[tuple[str, object], ...] = ()
+
+    @property
+    def options(self) -> dict:
+        """Options for :func:`delta_ocp.solvers.solve` (PSOOptions fields / solve_ipopt kwargs)."""
+        return dict(self.option_items)
+
+
+@dataclass(frozen=True)
+class Case:
+    """One task × limit-set combination; ``id`` is stable and unique within a config."""
+
+    id: str
+    task: TaskConfig
+    limits: LimitsConfig
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """A validated experiment: every case's problem has been built once already."""
+
+    name: str
+    robot: RobotConfig
+    tasks: tuple[TaskConfig, ...]
+    limits: tuple[LimitsConfig, ...]
+    solvers: tuple[SolverConfig, ...]
+    plots: bool = True
+    source_text: str = dataclasses.field(default="", repr=False, compare=False)
+
+    @property
+    def cases(self) -> tuple[Case, ...]:
+        """Every task × limits combination, tasks outer, in file order."""
+        return tuple(
+            Case(f"{task.name}-{limits.name}", task, limits)
+            for task in self.tasks
+            for limits in self.limits
+        )
+
+    def case(self, case_id: str) -> Case:
+        """Return the case with id ``case_id``."""
+        for case in self.cases:
+            if case.id == case_id:
+                return case
+        ids = ", ".join(c.id for c in self.cases)
+        raise ConfigError(f"case must be one of {ids}, got {case_id!r}")
+
+    def problem(self, case: Case | str) -> SegmentTimeProblem:
+        """Return the :class:`SegmentTimeProblem` of a case (or case id)."""
+        if isinstance(case, str):
+            case = self.case(case)
+        return SegmentTimeProblem(
+            key_points_mm=np.array(case.task.points_mm, dtype=float),
+            limits=case.limits.kinematic_limits(),
+            time_bounds_s=case.limits.segment_time_bounds_s,
+            degrees=case.task.degrees,
+            geometry=self.robot.geometry(),
+        )
+
+    def solver(self, name: str) -> SolverConfig:
+        """Return the configuration of solver ``name``."""
+        for solver in self.solvers:
+            if solver.name == name:
+                return solver
+        raise ConfigError(f"solver {name!r} is not configured")
+
+
+# --- parsing ---------------------------------------------------------------------------------
+
+
+def load_config(path: str | Path) -> ExperimentConfig:
+    """Return the validated config read from a TOML file."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"config {str(path)!r} cannot be read: {exc.strerror}") from exc
+    return parse_config(text)
+
+
+def parse_config(text: str) -> ExperimentConfig:
+    """Return the validated config of TOML ``text``.
+
+    Raises
+    ------
+    ConfigError
+        On any invalid field, naming the field and the value. Every case's
+        problem is built (inverse kinematics of every point, the degree
+        sequence, the limits) so nothing can fail later for a reason of input.
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"config is not valid TOML: {exc}") from exc
+    _check_keys("", data, required={"name", "solvers"}, allowed={"plots", "robot"}, either=True)
+    name = _name("name", data["name"])
+    plots = _bool("plots", data.get("plots", True))
+    robot = _robot(data.get("robot", {}))
+    geometry = _wrap("robot", robot.geometry)
+    tasks = _tasks(data, geometry)
+    limits = _limit_sets(data)
+    solvers = _solvers(data["solvers"])
+    config = ExperimentConfig(name, robot, tasks, limits, solvers, plots, text)
+    for case in config.cases:
+        _wrap(f"case {case.id}", lambda case=case: config.problem(case))
+    return config
+
+
+def _check_keys(where, table, *, required, allowed, either=False) -> None:
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where or 'config'} must be a table, got {table!r}")
+    prefix = f"{where}." if where else ""
+    known = set(required) | set(allowed)
+    if either:
+        known |= {"task", "tasks", "limits"}
+    for key in table:
+        if key not in known:
+            raise ConfigError(
+                f"{prefix}{key} is not a known key (known: {', '.join(sorted(known))})"
+            )
+    for key in sorted(required):
+        if key not in table:
+            raise ConfigError(f"{prefix}{key} is required but missing")
+
+
+def _wrap(field, build):
+    """Call ``build()``, turning a package input error into a ConfigError naming ``field``."""
+    try:
+        return build()
+    except (DeltaOCPError, ValueError, TypeError) as exc:
+        raise ConfigError(f"{field}: {exc}") from exc
+
+
+def _name(field, value) -> str:
+    if not isinstance(value, str) or not _NAME_PATTERN.match(value):
+        raise ConfigError(
+            f"{field} must be a non-empty name of letters, digits, _ or ., got {value!r}"
+        )
+    return value
+
+
+def _bool(field, value) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(f"{field} must be true or false, got {value!r}")
+    return value
+
+
+def _number(field, value, *, positive=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise ConfigError(f"{field} must be a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ConfigError(f"{field} must be finite, got {value!r}")
+    if positive and value <= 0.0:
+        raise ConfigError(f"{field} must be > 0, got {value:g}")
+    return value
+
+
+def _numbers(field, value, length) -> tuple[float, ...]:
+    if not isinstance(value, list) or len(value) != length:
+        raise ConfigError(f"{field} must be a list of {length} numbers, got {value!r}")
+    return tuple(_number(f"{field}[{i}]", v) for i, v in enumerate(value))
+
+
+def _robot(table) -> RobotConfig:
+    fields = {f.name for f in dataclasses.fields(RobotConfig)}
+    _check_keys("robot", table, required=set(), allowed=fields)
+    values = {}
+    for key in ("base_radius_mm", "upper_arm_mm", "lower_arm_mm"):
+        if key in table:
+            values[key] = _number(f"robot.{key}", table[key], positive=True)
+    if "effector_radius_mm" in table:
+        values["effector_radius_mm"] = _number(
+            "robot.effector_radius_mm", table["effector_radius_mm"]
+        )
+        if values["effector_radius_mm"] < 0.0:
+            raise ConfigError(
+                f"robot.effector_radius_mm must be >= 0, got {values['effector_radius_mm']:g}"
+            )
+    if "joint_limits_deg" in table:
+        low, high = _numbers("robot.joint_limits_deg", table["joint_limits_deg"], 2)
+        if not low < high:
+            raise ConfigError(f"robot.joint_limits_deg must have lower < upper, got {[low, high]}")
+        values["joint_limits_deg"] = (low, high)
+    if "arm_angles_deg" in table:
+        values["arm_angles_deg"] = _numbers("robot.arm_angles_deg", table["arm_angles_deg"], 3)
+    return RobotConfig(**values)
+
+
+def _table_list(data, single: str, plural: str) -> list[tuple[str, dict]]:
+    """Return [(field prefix, table)] from ``[single]`` or ``[[plural]]`` (exactly one given)."""
+    if single == plural:  # "limits": a table or an array of tables
+        value = data.get(single)
+        if value is None:
+            raise ConfigError(f"{single} is required but missing")
+        if isinstance(value, dict):
+            return [(single, value)]
+    else:
+        if (single in data) == (plural in data):
+            raise ConfigError(
+                f"give exactly one of [{single}] or [[{plural}]], got "
+                f"{'both' if single in data else 'neither'}"
+            )
+        if single in data:
+            return [(single, data[single])]
+        value = data[plural]
+    if not isinstance(value, list) or not value or not all(isinstance(v, dict) for v in value):
+        raise ConfigError(f"{plural} must be a non-empty array of tables, got {value!r}")
+    return [(f"{plural}[{i}]", table) for i, table in enumerate(value)]
+
+
+def _unique_names(kind, items) -> None:
+    names = [item.name for item in items]
+    for name in names:
+        if names.count(name) > 1:
+            raise ConfigError(f"{kind} names must be unique, got {name!r} twice")
+
+
+def _tasks(data, geometry: DeltaGeometry) -> tuple[TaskConfig, ...]:
+    tasks = []
+    for index, (where, table) in enumerate(_table_list(data, "task", "tasks")):
+        _check_keys(where, table, required={"points_mm"}, allowed={"name", "degrees"})
+        name = _name(f"{where}.name", table.get("name", f"task{index}"))
+        degrees_value = table.get("degrees", list(DEFAULT_DEGREES))
+        if not isinstance(degrees_value, list) or not all(
+            isinstance(d, int) and not isinstance(d, bool) for d in degrees_value
+        ):
+            raise ConfigError(f"{where}.degrees must be a list of integers, got {degrees_value!r}")
+        degrees = _wrap(f"{where}.degrees", lambda d=degrees_value: spline_structure(tuple(d)))
+        degrees = degrees.degrees
+        points_value = table["points_mm"]
+        if not isinstance(points_value, list):
+            raise ConfigError(
+                f"{where}.points_mm must be a list of [x, y, z], got {points_value!r}"
+            )
+        if len(points_value) != len(degrees) + 1:
+            raise ConfigError(
+                f"{where}.points_mm must have {len(degrees) + 1} points for degrees "
+                f"{'-'.join(map(str, degrees))}, got {len(points_value)}"
+            )
+        points = tuple(
+            _numbers(f"{where}.points_mm[{i}]", p, 3) for i, p in enumerate(points_value)
+        )
+        for i, point in enumerate(points):
+            _wrap(
+                f"{where}.points_mm[{i}] = {list(point)}",
+                lambda p=point: inverse_kinematics(np.array(p), geometry),
+            )
+        tasks.append(TaskConfig(name, points, degrees))
+    _unique_names("task", tasks)
+    return tuple(tasks)
+
+
+def _limit_sets(data) -> tuple[LimitsConfig, ...]:
+    sets = []
+    for index, (where, table) in enumerate(_table_list(data, "limits", "limits")):
+        _check_keys(
+            where,
+            table,
+            required={"max_velocity_rad_s"},
+            allowed={"name", "max_acceleration_rad_s2", "max_jerk_rad_s3", "segment_time_bounds_s"},
+        )
+        name = _name(f"{where}.name", table.get("name", f"limits{index}"))
+        values = {
+            key: _number(f"{where}.{key}", table[key], positive=True)
+            for key in ("max_velocity_rad_s", "max_acceleration_rad_s2", "max_jerk_rad_s3")
+            if key in table
+        }
+        bounds = table.get("segment_time_bounds_s", list(DEFAULT_TIME_BOUNDS_S))
+        low, high = _numbers(f"{where}.segment_time_bounds_s", bounds, 2)
+        if low <= 0.0:
+            raise ConfigError(f"{where}.segment_time_bounds_s lower must be > 0, got {low:g}")
+        if not high > low:
+            raise ConfigError(
+                f"{where}.segment_time_bounds_s must have lower < upper, got {[low, high]}"
+            )
+        sets.append(LimitsConfig(name, segment_time_bounds_s=(low, high), **values))
+    _unique_names("limits", sets)
+    return tuple(sets)
+
+
+def _seeds(field, value) -> tuple[int, ...]:
+    if isinstance(value, int) and not isinstance(value, bool):
+        if value < 1:
+            raise ConfigError(f"{field} must be >= 1 (a count) or a list of seeds, got {value}")
+        return tuple(range(value))
+    if (
+        isinstance(value, list)
+        and value
+        and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in value)
+    ):
+        if len(set(value)) != len(value):
+            raise ConfigError(f"{field} must not repeat a seed, got {value!r}")
+        return tuple(value)
+    raise ConfigError(
+        f"{field} must be a count >= 1 or a list of distinct integers >= 0, got {value!r}"
+    )
+
+
+def _solvers(table) -> tuple[SolverConfig, ...]:
+    _check_keys("solvers", table, required=set(), allowed=set(SOLVER_NAMES))
+    if not table:
+        raise ConfigError(f"solvers must configure at least one of {', '.join(SOLVER_NAMES)}")
+    solvers = []
+    # Solver order is the package's, not the file's, so row order never depends on layout.
+    for name in SOLVER_NAMES:
+        if name not in table:
+            continue
+        where = f"solvers.{name}"
+        body = table[name]
+        if not isinstance(body, dict):
+            raise ConfigError(f"{where} must be a table, got {body!r}")
+        seeds = _seeds(f"{where}.seeds", body.get("seeds", DEFAULT_SEEDS))
+        options = {k: v for k, v in body.items() if k != "seeds"}
+        if name in PSO_SOLVERS:
+            options = _pso_options(where, options)
+        else:
+            options = _ipopt_options(where, options)
+        solvers.append(SolverConfig(name, seeds, tuple(sorted(options.items()))))
+    return tuple(solvers)
+
+
+def _pso_options(where, options: dict) -> dict:
+    import pso
+
+    fields = {f.name for f in dataclasses.fields(pso.PSOOptions)}
+    allowed = (fields - set(_PSO_RENAMED.values())) | set(_PSO_RENAMED)
+    _check_keys(where, options, required=set(), allowed=allowed)
+    converted = {_PSO_RENAMED.get(k, k): v for k, v in options.items()}
+    converted.setdefault("n_particles", 20)
+    converted.setdefault("n_iterations", 200)
+    try:
+        pso.PSOOptions(**converted)
+    except (TypeError, ValueError) as exc:
+        message = str(exc)
+        for config_key, field in _PSO_RENAMED.items():
+            message = message.replace(field, config_key)
+        raise ConfigError(f"{where}.{message}") from exc
+    return converted
+
+
+def _ipopt_options(where, options: dict) -> dict:
+    if importlib.util.find_spec("delta_ocp.nlp") is None:
+        raise ConfigError(f"{where}: the IPOPT solver is not available (no module delta_ocp.nlp)")
+    from delta_ocp.nlp import solve_ipopt
+
+    parameters = inspect.signature(solve_ipopt).parameters
+    allowed = {
+        k
+        for k, p in parameters.items()
+        if p.kind is inspect.Parameter.KEYWORD_ONLY and k not in ("seed",)
+    }
+    _check_keys(where, options, required=set(), allowed=allowed)
+    return dict(options)

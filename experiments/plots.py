@@ -1,0 +1,427 @@
+"""Figures of an experiment (PNG, matplotlib Agg), from runs.csv and histories.jsonl alone.
+
+Each ``plot_*`` function draws on ``ax`` (a new figure if None) and returns the
+Axes; :func:`write_plots` composes them into the paper's figures:
+
+- ``fig06-08_joints_equal_0.5s.png`` / ``fig06-08_joints_optimised.png``: joint
+  angle, velocity and acceleration against time with the limits dashed (Figs. 6–8),
+  for every segment at 0.5 s (Section 3.2) and for the certified best times;
+- ``fig09_path_434_vs_4334.png``: the Cartesian paths of 4–3–4 (h0, h1, h2, h3)
+  and 4–3–3–4 at 0.5 s per segment, peak height (max z) marked (Fig. 9);
+- ``fig10_convergence.png``: best total time against iteration for each PSO
+  variant, median with IQR and min–max bands over seeds (Fig. 10);
+- ``fig11_path_before_after.png``: the path and the Cartesian speed for every
+  segment at 0.1 s and for the optimised times (Fig. 11);
+- ``solvers_time_and_runtime.png``: total time and wall time per solver.
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only: never a window, works without a display
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from delta_ocp import forward_kinematics, jacobian
+from delta_ocp.problem import SegmentTimeProblem
+from delta_ocp.spline import JointSpline
+
+from . import paper
+from .config import Case, ExperimentConfig
+from .store import HISTORIES_FILE, read_histories
+
+__all__ = [
+    "plot_cartesian_path",
+    "plot_cartesian_speed",
+    "plot_convergence",
+    "plot_joint_quantity",
+    "plot_solver_boxes",
+    "write_plots",
+]
+
+logger = logging.getLogger(__name__)
+
+JOINT_COLOURS = ("tab:blue", "tab:orange", "tab:green")
+SOLVER_LABELS = {"improved_pso": "improved PSO", "standard_pso": "standard PSO", "ipopt": "IPOPT"}
+_QUANTITIES = {
+    "position": ("position_rad", "joint angle (deg)", 1),
+    "velocity": ("velocity_rad_s", "joint velocity (rad/s)", 1),
+    "acceleration": ("acceleration_rad_s2", "joint acceleration (rad/s²)", 1),
+}
+
+
+def _axes(ax, projection=None):
+    if ax is not None:
+        return ax
+    figure = plt.figure(figsize=(7, 4.5))
+    return figure.add_subplot(projection=projection)
+
+
+def plot_joint_quantity(
+    spline: JointSpline,
+    quantity: str,
+    *,
+    limit: float | None = None,
+    ax=None,
+    title: str | None = None,
+    num: int = 801,
+):
+    """Return Axes of one joint quantity against time, s; ``limit`` drawn dashed at ±limit.
+
+    ``quantity`` is "position" (shown in degrees), "velocity" (rad/s) or
+    "acceleration" (rad/s²). Segment boundaries are dotted verticals.
+    """
+    key, ylabel, _ = _QUANTITIES[quantity]
+    ax = _axes(ax)
+    samples = spline.sample(num)
+    values = samples[key]
+    if quantity == "position":
+        values = np.degrees(values)
+    for joint in range(values.shape[1]):
+        ax.plot(
+            samples["time_s"],
+            values[:, joint],
+            color=JOINT_COLOURS[joint],
+            label=f"joint {joint + 1}",
+        )
+    if limit is not None:
+        for sign in (1.0, -1.0):
+            ax.axhline(
+                sign * limit,
+                color="tab:red",
+                linestyle="--",
+                linewidth=1.0,
+                label=f"limit ±{limit:g}" if sign > 0 else None,
+            )
+    for boundary in spline.breakpoints_s[1:-1]:
+        ax.axvline(boundary, color="0.6", linestyle=":", linewidth=0.8)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel(ylabel)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    if title:
+        ax.set_title(title)
+    return ax
+
+
+def _joint_figure(problem: SegmentTimeProblem, times_s, title: str, path: Path) -> None:
+    spline = problem.spline(times_s)
+    limits = problem.limits
+    figure, axes = plt.subplots(3, 1, figsize=(8, 9), sharex=True, constrained_layout=True)
+    vmax = limits.max_velocity_rad_s
+    amax = limits.max_acceleration_rad_s2
+    plot_joint_quantity(spline, "position", ax=axes[0], title="joint angle (Fig. 6)")
+    plot_joint_quantity(
+        spline,
+        "velocity",
+        ax=axes[1],
+        title="joint velocity (Fig. 7)",
+        limit=None if vmax is None else float(np.max(vmax)),
+    )
+    plot_joint_quantity(
+        spline,
+        "acceleration",
+        ax=axes[2],
+        title="joint acceleration (Fig. 8)",
+        limit=None if amax is None else float(np.max(amax)),
+    )
+    axes[0].set_xlabel("")
+    axes[1].set_xlabel("")
+    times = ", ".join(f"{t:.4f}" for t in np.asarray(times_s))
+    figure.suptitle(f"{title}\nt = ({times}) s, total {np.sum(times_s):.4f} s")
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+
+
+def _cartesian_samples(problem: SegmentTimeProblem, spline: JointSpline, num: int = 801):
+    samples = spline.sample(num)
+    points = forward_kinematics(samples["position_rad"], problem.geometry)
+    velocity = np.einsum(
+        "nij,nj->ni", jacobian(samples["position_rad"], problem.geometry), samples["velocity_rad_s"]
+    )
+    return samples["time_s"], points, np.linalg.norm(velocity, axis=1)
+
+
+def plot_cartesian_path(paths, *, key_points_mm=None, ax=None, title=None, mark_peak=True):
+    """Return 3-D Axes of Cartesian paths; ``paths`` is a list of (label, points (M, 3) mm).
+
+    With ``mark_peak`` the highest point (max z, the obstacle-avoidance height) of
+    each path is marked and labelled.
+    """
+    ax = _axes(ax, projection="3d")
+    for index, (label, points) in enumerate(paths):
+        colour = f"C{index}"
+        ax.plot(points[:, 0], points[:, 1], points[:, 2], color=colour, label=label)
+        if mark_peak:
+            top = int(np.argmax(points[:, 2]))
+            ax.scatter(
+                *points[top],
+                color=colour,
+                marker="^",
+                s=50,
+                label=f"{label}: max z = {points[top, 2]:.1f} mm",
+            )
+    if key_points_mm is not None:
+        key = np.asarray(key_points_mm)
+        ax.scatter(key[:, 0], key[:, 1], key[:, 2], color="k", s=18, label="key points")
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("y (mm)")
+    ax.set_zlabel("z (mm)")
+    ax.legend(fontsize=7, loc="upper left")
+    if title:
+        ax.set_title(title)
+    return ax
+
+
+def plot_cartesian_speed(curves, *, ax=None, title=None):
+    """Return Axes of effector speed (m/s) against time (s); ``curves``: (label, t, speed mm/s)."""
+    ax = _axes(ax)
+    for label, time_s, speed_mm_s in curves:
+        ax.plot(time_s, speed_mm_s / 1000.0, label=label)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("effector speed (m/s)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title)
+    return ax
+
+
+def convergence_bands(histories: list[dict]) -> dict[str, np.ndarray]:
+    """Return per-iteration quantiles over seeds of the best *feasible* total time, s.
+
+    An iteration whose best is still infeasible counts as +inf, so a band is
+    drawn only where enough seeds have a feasible best; ``inverted_cdf`` picks
+    order statistics instead of interpolating towards inf.
+    """
+    length = min(len(h["best_fitness"]) for h in histories)
+    fitness = np.array([h["best_fitness"][:length] for h in histories], dtype=float)
+    violation = np.array(
+        [h.get("best_violation", np.zeros(length))[:length] for h in histories], dtype=float
+    )
+    fitness = np.where(violation > 0.0, np.inf, fitness)
+    quantiles = np.quantile(fitness, [0.0, 0.25, 0.5, 0.75, 1.0], axis=0, method="inverted_cdf")
+    quantiles = np.where(np.isfinite(quantiles), quantiles, np.nan)
+    return dict(zip(("min", "q25", "median", "q75", "max"), quantiles, strict=True)) | {
+        "iteration": np.arange(length)
+    }
+
+
+def plot_convergence(histories: list[dict], *, label: str, ax=None, colour=None):
+    """Return Axes of best feasible total time (s) vs iteration: median, IQR and min–max bands."""
+    ax = _axes(ax)
+    bands = convergence_bands(histories)
+    it = bands["iteration"]
+    line = ax.plot(
+        it, bands["median"], color=colour, label=f"{label}: median of {len(histories)} seeds"
+    )[0]
+    colour = line.get_color()
+    ax.fill_between(it, bands["q25"], bands["q75"], color=colour, alpha=0.3, label=f"{label}: IQR")
+    ax.fill_between(
+        it, bands["min"], bands["max"], color=colour, alpha=0.12, label=f"{label}: min–max"
+    )
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("best feasible total time (s)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    return ax
+
+
+def plot_solver_boxes(runs, column: str, *, ax=None, ylabel: str, log: bool = False):
+    """Return Axes of a box per solver of ``column`` over seeds, seeds as points (× infeasible)."""
+    ax = _axes(ax)
+    solvers = list(dict.fromkeys(runs["solver"]))
+    data = [
+        runs.loc[runs["solver"] == s, column].astype(float).dropna().to_numpy() for s in solvers
+    ]
+    ax.boxplot(data, showfliers=False)
+    ax.set_xticks(range(1, len(solvers) + 1), [SOLVER_LABELS.get(s, s) for s in solvers])
+    rng = np.random.default_rng(0)  # jitter only, fixed so the figure is reproducible
+    for index, solver in enumerate(solvers, start=1):
+        group = runs[runs["solver"] == solver]
+        jitter = index + rng.uniform(-0.12, 0.12, len(group))
+        feasible = group["feasible"].to_numpy(bool)
+        values = group[column].astype(float).to_numpy()
+        ax.scatter(
+            jitter[feasible],
+            values[feasible],
+            s=10,
+            color="tab:green",
+            alpha=0.7,
+            label="feasible run" if index == 1 else None,
+        )
+        if np.any(~feasible):
+            ax.scatter(
+                jitter[~feasible],
+                values[~feasible],
+                s=18,
+                color="tab:red",
+                marker="x",
+                label="infeasible run",
+            )
+    if log:
+        ax.set_yscale("log")
+    ax.set_ylabel(ylabel)
+    ax.grid(True, axis="y", alpha=0.3)
+    handles, labels = ax.get_legend_handles_labels()
+    unique = dict(zip(labels, handles, strict=True))
+    ax.legend(unique.values(), unique.keys(), fontsize=8)
+    return ax
+
+
+def _best_times(case_runs, n: int) -> np.ndarray | None:
+    feasible = case_runs[case_runs["feasible"]]
+    if feasible.empty:
+        return None
+    best = feasible.sort_values(["total_time_s", "seed"], kind="stable").iloc[0]
+    return best[[f"t_{k + 1}" for k in range(n)]].to_numpy(float)
+
+
+def _case_plots(config: ExperimentConfig, case: Case, case_runs, histories, folder: Path):
+    problem = config.problem(case)
+    n = problem.n_segments
+    label = f"case {case.id}"
+    equal = np.full(n, paper.EXAMPLE_SEGMENT_TIME_S)
+    _joint_figure(
+        problem,
+        equal,
+        f"{label}: every segment {equal[0]:g} s (Section 3.2)",
+        folder / "fig06-08_joints_equal_0.5s.png",
+    )
+    best = _best_times(case_runs, n)
+    if best is not None:
+        _joint_figure(
+            problem,
+            best,
+            f"{label}: certified best times",
+            folder / "fig06-08_joints_optimised.png",
+        )
+
+    if tuple(problem.degrees) == (4, 3, 3, 4):
+        keep = [0, 1, 3, 4]  # 4-3-4 drops the added mid point h4
+        baseline = SegmentTimeProblem(
+            problem.key_points_mm[keep],
+            problem.limits,
+            problem.time_bounds_s,
+            (4, 3, 4),
+            problem.geometry,
+        )
+        _, path_434, _ = _cartesian_samples(baseline, baseline.spline(np.full(3, 0.5)))
+        _, path_4334, _ = _cartesian_samples(problem, problem.spline(equal))
+        figure = plt.figure(figsize=(8, 6.5), constrained_layout=True)
+        ax = figure.add_subplot(projection="3d")
+        plot_cartesian_path(
+            [("4–3–4 (h0, h1, h2, h3)", path_434), ("4–3–3–4 (with h4)", path_4334)],
+            key_points_mm=problem.key_points_mm,
+            ax=ax,
+            title=f"{label}: Cartesian path, 0.5 s per segment (Fig. 9; paper: 4–3–4 "
+            f"peaks near {paper.REPORTED_434_PEAK_HEIGHT_MM:g} mm)",
+        )
+        figure.savefig(folder / "fig09_path_434_vs_4334.png", dpi=120)
+        plt.close(figure)
+
+    pso_histories = {
+        solver: [
+            histories[k]
+            for k in sorted(histories)
+            if k[0] == case.id and k[1] == solver and "best_fitness" in histories[k]
+        ]
+        for solver in ("improved_pso", "standard_pso")
+    }
+    pso_histories = {s: h for s, h in pso_histories.items() if h}
+    if pso_histories:
+        figure, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
+        for index, (solver, group) in enumerate(pso_histories.items()):
+            plot_convergence(group, label=SOLVER_LABELS[solver], ax=ax, colour=f"C{index}")
+        feasible_best = case_runs.loc[case_runs["feasible"], "total_time_s"]
+        if len(feasible_best):
+            ax.axhline(
+                float(feasible_best.min()),
+                color="k",
+                linestyle="--",
+                linewidth=1.0,
+                label=f"best certified (all solvers) {feasible_best.min():.5f} s",
+            )
+            ax.legend(fontsize=8)
+        ax.set_title(f"{label}: PSO convergence (Fig. 10); infeasible bests are not drawn")
+        figure.savefig(folder / "fig10_convergence.png", dpi=120)
+        plt.close(figure)
+
+    if best is not None:
+        before = np.full(n, paper.BASELINE_SEGMENT_TIME_S)
+        t_before, path_before, speed_before = _cartesian_samples(problem, problem.spline(before))
+        t_after, path_after, speed_after = _cartesian_samples(problem, problem.spline(best))
+        figure = plt.figure(figsize=(12, 5), constrained_layout=True)
+        ax3d = figure.add_subplot(1, 2, 1, projection="3d")
+        plot_cartesian_path(
+            [
+                (f"before: t_i = 0.1 s (total {before.sum():.4f} s)", path_before),
+                (f"after: optimised (total {best.sum():.4f} s)", path_after),
+            ],
+            key_points_mm=problem.key_points_mm,
+            ax=ax3d,
+            mark_peak=False,
+            title="path (a joint-space spline: its shape shifts a little with the times)",
+        )
+        plot_cartesian_speed(
+            [
+                ("before: t_i = 0.1 s", t_before, speed_before),
+                ("after: optimised", t_after, speed_after),
+            ],
+            ax=figure.add_subplot(1, 2, 2),
+            title="effector speed",
+        )
+        figure.suptitle(f"{label}: before and after optimisation (Fig. 11)")
+        figure.savefig(folder / "fig11_path_before_after.png", dpi=120)
+        plt.close(figure)
+
+    figure, axes = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
+    plot_solver_boxes(case_runs, "total_time_s", ax=axes[0], ylabel="total time (s)")
+    axes[0].set_title("total motion time per solver")
+    if n == len(paper.TABLE3[0][0]) and np.allclose(
+        problem.key_points_mm, [p for _, p, _ in paper.TABLE2]
+    ):
+        times, printed = paper.TABLE3[0]
+        verdict = (
+            "feasible"
+            if problem.evaluate(np.array([times])).check.feasible[0]
+            else ("infeasible here")
+        )
+        axes[0].axhline(
+            printed,
+            color="tab:purple",
+            linestyle="--",
+            linewidth=1.0,
+            label=f"paper's best {printed:.4f} s ({verdict})",
+        )
+        axes[0].legend(fontsize=8)
+    plot_solver_boxes(
+        case_runs, "wall_time_s", ax=axes[1], ylabel="wall time per run (s)", log=True
+    )
+    axes[1].set_title("solver runtime per run")
+    figure.suptitle(f"{label}: {len(case_runs)} runs")
+    figure.savefig(folder / "solvers_time_and_runtime.png", dpi=120)
+    plt.close(figure)
+
+
+def write_plots(config: ExperimentConfig, out_dir: str | Path) -> list[Path]:
+    """Write every figure into ``out_dir/plots`` (``plots/<case>/`` for several cases)."""
+    from .tables import load_runs
+
+    out_dir = Path(out_dir)
+    runs = load_runs(out_dir)
+    histories = read_histories(out_dir / HISTORIES_FILE)
+    written = []
+    cases = config.cases
+    for case in cases:
+        folder = out_dir / "plots" / (case.id if len(cases) > 1 else "")
+        folder.mkdir(parents=True, exist_ok=True)
+        _case_plots(config, case, runs[runs["case"] == case.id], histories, folder)
+        written += sorted(folder.glob("*.png"))
+    logger.info("plots written to %s", out_dir / "plots")
+    return written
