@@ -50,9 +50,12 @@ logger = logging.getLogger(__name__)
 #: Uniform grid s = i / DEFAULT_GRID_INTERVALS per segment (0, 1 and 6 interior points).
 DEFAULT_GRID_INTERVALS = 7
 
-#: Rounds of critical points kept as constraints. One layer alone can cycle: a peak
-#: whose slot moves to the other local maximum is released and comes back next round.
-DEFAULT_SLOT_LAYERS = 2
+#: Rounds of critical points kept as constraints (also the default round cap). One layer
+#: alone can cycle: a peak whose slot moves to the other local maximum is released and
+#: comes back next round. Keeping every round's points makes the exchange a cutting-plane
+#: method (the constraint set only grows); measured on 250 random problems, two layers
+#: left 3 of them up to 0.1 % above the best PSO result, ten left none.
+DEFAULT_SLOT_LAYERS = 10
 
 #: Every IPOPT / nlpsol option used, in one place. Silent; tight tolerances because the
 #: result is certified by the exact checker and any residual excess costs (lambda - 1) T.

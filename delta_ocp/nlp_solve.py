@@ -22,7 +22,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .nlp_build import DEFAULT_GRID_INTERVALS, SegmentTimeNLP, cached_segment_time_nlp
+from .errors import DeltaOCPError
+from .nlp_build import (
+    DEFAULT_GRID_INTERVALS,
+    DEFAULT_SLOT_LAYERS,
+    SegmentTimeNLP,
+    cached_segment_time_nlp,
+)
 from .problem import SegmentTimeProblem
 from .result import OptimizationResult, SolverStatus
 from .spline_system import solve_coefficients, spline_structure
@@ -118,6 +124,7 @@ def _run_start(
     *,
     max_rounds: int,
     tolerance: float,
+    exchange_tolerance: float,
     warm_start: bool = True,
 ) -> StartOutcome:
     lower, upper = problem.time_bounds_s
@@ -148,7 +155,9 @@ def _run_start(
             break
         times = candidate
         violation = float(problem.evaluate(times[None, :]).check.max_violation[0])
-        if violation <= tolerance or status in _INFEASIBLE_STATUSES:
+        # Below exchange_tolerance the exact time scaling certifies the iterate at a cost
+        # of at most exchange_tolerance * T: cheaper than more rounds of slow exchange.
+        if violation <= max(tolerance, exchange_tolerance) or status in _INFEASIBLE_STATUSES:
             break
         x0 = x_opt
         if warm_start:
@@ -206,6 +215,18 @@ def _starts(
     return np.concatenate(rows, axis=0)
 
 
+def _check_options(**options) -> None:
+    minimum = {"max_rounds": 1, "n_random_starts": 0, "n_grid_intervals": 1, "n_slot_layers": 1}
+    for name, low in minimum.items():
+        value = options[name]
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
+            raise DeltaOCPError(f"{name} must be an integer >= {low}, got {value!r}")
+    for name in ("tolerance", "exchange_tolerance"):
+        value = options[name]
+        if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0.0):
+            raise DeltaOCPError(f"{name} must be a finite number >= 0, got {value!r}")
+
+
 def solve_ipopt(
     problem: SegmentTimeProblem,
     *,
@@ -213,9 +234,11 @@ def solve_ipopt(
     n_random_starts: int = 3,
     seed: int | None = 0,
     include_upper_start: bool = True,
-    max_rounds: int = 6,
+    max_rounds: int = DEFAULT_SLOT_LAYERS,
     tolerance: float = 1e-9,
+    exchange_tolerance: float = 1e-8,
     n_grid_intervals: int = DEFAULT_GRID_INTERVALS,
+    n_slot_layers: int = DEFAULT_SLOT_LAYERS,
 ) -> OptimizationResult:
     """Return the best certified IPOPT solution over the starts, as an OptimizationResult.
 
@@ -233,6 +256,13 @@ def solve_ipopt(
         Cap on exchange rounds (IPOPT solves) per start.
     tolerance : float
         Exact max_violation accepted as feasible.
+    exchange_tolerance : float
+        The exchange loop stops once the exact violation is below this; the exact time
+        scaling then certifies the point at a relative cost of at most this much.
+    n_slot_layers : int
+        Rounds of critical points kept as constraints. Keeping every round's points
+        (``n_slot_layers >= max_rounds``) makes the exchange a cutting-plane method whose
+        constraint set only grows, so it cannot cycle.
     n_grid_intervals : int
         Fixed grid s = i / n_grid_intervals per segment.
 
@@ -250,10 +280,18 @@ def solve_ipopt(
         status and a message, never raised. INFEASIBLE is sound when IPOPT reports the NLP
         infeasible: its finitely many points relax the continuous constraints.
     """
+    _check_options(
+        max_rounds=max_rounds,
+        n_random_starts=n_random_starts,
+        n_grid_intervals=n_grid_intervals,
+        n_slot_layers=n_slot_layers,
+        tolerance=tolerance,
+        exchange_tolerance=exchange_tolerance,
+    )
     wall_start = time.perf_counter()
     key = (problem.degrees, problem.limits.active_orders, problem.knots_rad.shape[1])
     hits_before = cached_segment_time_nlp.cache_info().hits
-    nlp = cached_segment_time_nlp(*key, int(n_grid_intervals))
+    nlp = cached_segment_time_nlp(*key, int(n_grid_intervals), int(n_slot_layers))
     built_now = cached_segment_time_nlp.cache_info().hits == hits_before
     start_rows = _starts(problem, starts, n_random_starts, seed, include_upper_start)
     outcomes: list[StartOutcome] = []
@@ -261,7 +299,14 @@ def solve_ipopt(
     for row in start_rows:
         try:
             outcomes.append(
-                _run_start(problem, nlp, row, max_rounds=max_rounds, tolerance=tolerance)
+                _run_start(
+                    problem,
+                    nlp,
+                    row,
+                    max_rounds=max_rounds,
+                    tolerance=tolerance,
+                    exchange_tolerance=exchange_tolerance,
+                )
             )
         except RuntimeError as exc:  # CasADi/IPOPT failures surface as RuntimeError
             logger.warning("IPOPT start %s failed: %s", row.tolist(), exc)

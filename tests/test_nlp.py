@@ -268,3 +268,23 @@ def test_caller_start_and_seed_reproducible():
 def test_bad_starts_shape_raises():
     with pytest.raises(ValueError, match="starts"):
         solve_ipopt(paper_problem(), starts=np.ones(3))
+
+
+@pytest.mark.parametrize(
+    ("option", "value"),
+    [
+        ("max_rounds", 0),
+        ("max_rounds", -1),
+        ("n_random_starts", -1),
+        ("n_grid_intervals", 0),
+        ("n_slot_layers", 0),
+        ("tolerance", -1e-9),
+        ("exchange_tolerance", float("nan")),
+        ("max_rounds", 2.5),
+    ],
+)
+def test_bad_options_raise_naming_the_option(option, value):
+    from delta_ocp import DeltaOCPError, paper_problem
+
+    with pytest.raises(DeltaOCPError, match=option):
+        solve_ipopt(paper_problem(), **{option: value})

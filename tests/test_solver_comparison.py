@@ -19,7 +19,7 @@ SMALL_SWARM = {"n_particles": 20, "n_iterations": 120}
 
 
 def random_problem(rng: np.random.Generator) -> dk.SegmentTimeProblem:
-    """A random reachable gate-like task, with random limits and bounds, feasible at the top bound."""
+    """Return a random reachable gate task with random limits and bounds, feasible at the top."""
     while True:
         pick = np.array([*rng.uniform(-350, 350, 2), rng.uniform(700, 850)])
         place = np.array([*rng.uniform(-350, 350, 2), rng.uniform(700, 850)])
