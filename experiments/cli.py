@@ -318,3 +318,6 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return EXIT_INTERRUPTED
+    except BrokenPipeError:  # e.g. piped into `head`: the reader has all it wants
+        sys.stderr.close()
+        return 0

@@ -35,6 +35,13 @@ Schema (units in the names; every key not listed here is an error)::
     [solvers.standard_pso]               # same keys as improved_pso
     [solvers.ipopt]                      # seeds, plus keyword options of delta_ocp.nlp.solve_ipopt
 
+    [solvers.improved_pso_graded]        # a labelled variant: any other name plus
+    solver = "improved_pso"              # the solver it configures (required for such names)
+    constraint_handling = "graded"
+
+Rows are ordered by solver: the package's solvers first (improved_pso, standard_pso,
+ipopt), then labelled variants in the order of the solver they configure, then by label.
+
 Every task × limit-set combination is a *case* with the stable id
 ``"<task name>-<limits name>"`` (e.g. ``"task0-limits1"``); cases are ordered
 tasks first, then limit sets, as written in the file.
@@ -138,11 +145,20 @@ class LimitsConfig:
 
 @dataclass(frozen=True)
 class SolverConfig:
-    """One solver: its name, seeds and its own options as sorted (key, value) pairs."""
+    """One solver: its label, seeds and its own options as sorted (key, value) pairs.
+
+    ``name`` is the label in runs.csv; ``kind`` the solver it runs (one of SOLVER_NAMES),
+    equal to ``name`` unless the config labels a variant.
+    """
 
     name: str
     seeds: tuple[int, ...]
     option_items: tuple[tuple[str, object], ...] = ()
+    kind: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.kind:
+            object.__setattr__(self, "kind", self.name)
 
     @property
     def options(self) -> dict:
@@ -441,25 +457,35 @@ def _seeds(field, value) -> tuple[int, ...]:
 
 
 def _solvers(table) -> tuple[SolverConfig, ...]:
-    _check_keys("solvers", table, required=set(), allowed=set(SOLVER_NAMES))
-    if not table:
+    if not isinstance(table, dict) or not table:
         raise ConfigError(f"solvers must configure at least one of {', '.join(SOLVER_NAMES)}")
     solvers = []
-    # Solver order is the package's, not the file's, so row order never depends on layout.
-    for name in SOLVER_NAMES:
-        if name not in table:
-            continue
+    for name, body in table.items():
         where = f"solvers.{name}"
-        body = table[name]
         if not isinstance(body, dict):
             raise ConfigError(f"{where} must be a table, got {body!r}")
+        kind = body.get("solver", name)
+        if kind not in SOLVER_NAMES:
+            if "solver" in body:
+                raise ConfigError(
+                    f"{where}.solver must be one of {', '.join(SOLVER_NAMES)}, got {kind!r}"
+                )
+            raise ConfigError(
+                f"{where}: unknown solver {name!r}; use one of {', '.join(SOLVER_NAMES)} "
+                f'or label a variant with solver = "<one of them>"'
+            )
+        if not _NAME_PATTERN.match(name):
+            raise ConfigError(f"{where}: solver label must match [A-Za-z0-9_.]+, got {name!r}")
         seeds = _seeds(f"{where}.seeds", body.get("seeds", DEFAULT_SEEDS))
-        options = {k: v for k, v in body.items() if k != "seeds"}
-        if name in PSO_SOLVERS:
+        options = {k: v for k, v in body.items() if k not in ("seeds", "solver")}
+        if kind in PSO_SOLVERS:
             options = _pso_options(where, options)
         else:
             options = _ipopt_options(where, options)
-        solvers.append(SolverConfig(name, seeds, tuple(sorted(options.items()))))
+        solvers.append(SolverConfig(name, seeds, tuple(sorted(options.items())), kind))
+    # Solver order is the package's, not the file's, so row order never depends on layout.
+    order = {kind: i for i, kind in enumerate(SOLVER_NAMES)}
+    solvers.sort(key=lambda s: (s.name != s.kind, order[s.kind], s.name))
     return tuple(solvers)
 
 

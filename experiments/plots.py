@@ -331,13 +331,15 @@ def _case_plots(config: ExperimentConfig, case: Case, case_runs, histories, fold
             for k in sorted(histories)
             if k[0] == case.id and k[1] == solver and "best_fitness" in histories[k]
         ]
-        for solver in ("improved_pso", "standard_pso")
+        for solver in (s.name for s in config.solvers if s.kind in ("improved_pso", "standard_pso"))
     }
     pso_histories = {s: h for s, h in pso_histories.items() if h}
     if pso_histories:
         figure, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
         for index, (solver, group) in enumerate(pso_histories.items()):
-            plot_convergence(group, label=SOLVER_LABELS[solver], ax=ax, colour=f"C{index}")
+            plot_convergence(
+                group, label=SOLVER_LABELS.get(solver, solver), ax=ax, colour=f"C{index}"
+            )
         feasible_best = case_runs.loc[case_runs["feasible"], "total_time_s"]
         if len(feasible_best):
             ax.axhline(

@@ -46,6 +46,7 @@ class RunSpec:
     seed: int
     problem: SegmentTimeProblem = field(repr=False)
     options: dict = field(default_factory=dict, repr=False)
+    kind: str = ""  # the solver run (delta_ocp.solvers name); "" means ``solver`` itself
 
     @property
     def key(self) -> tuple[str, str, int]:
@@ -70,7 +71,7 @@ def plan_runs(config: ExperimentConfig) -> list[RunSpec]:
         problem = config.problem(case)
         for solver in config.solvers:
             specs.extend(
-                RunSpec(case.id, solver.name, seed, problem, solver.options)
+                RunSpec(case.id, solver.name, seed, problem, solver.options, solver.kind)
                 for seed in solver.seeds
             )
     return specs
@@ -87,7 +88,7 @@ def execute_run(spec: RunSpec) -> tuple[tuple[str, str, int], dict, dict]:
     """Solve one run; return (key, runs.csv row, history arrays). Never raises for a solver."""
     n = spec.problem.n_segments
     try:
-        result = solve(spec.problem, spec.solver, seed=spec.seed, options=spec.options)
+        result = solve(spec.problem, spec.kind or spec.solver, seed=spec.seed, options=spec.options)
         x = np.asarray(result.x, dtype=float)
         peaks = spec.problem.evaluate(x[None]).peaks
         row = {

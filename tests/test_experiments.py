@@ -301,7 +301,19 @@ def test_ik_unreachable_point_is_bad_input(capsys):
 
 
 def test_check_reports_the_paper_rows_violation(capsys):
-    code = main(["check", "paper", "--times", "0.05", "0.0873", "0.0758", "0.05"])
+    code = main(
+        [
+            "check",
+            "paper",
+            "--case",
+            "paper-v10_t0.05",
+            "--times",
+            "0.05",
+            "0.0873",
+            "0.0758",
+            "0.05",
+        ]
+    )
     assert code == 0
     text = capsys.readouterr().out
     violation = float(re.search(r"max_violation = (\S+)", text).group(1))

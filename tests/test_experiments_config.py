@@ -70,17 +70,37 @@ def test_shipped_configs_are_valid(name):
 
 
 def test_paper_config_is_the_papers_setting():
-    text = default_config_text("paper").split("[solvers.ipopt]")[0]
-    config = parse_config(text)
-    (case,) = config.cases
-    assert case.limits.max_velocity_rad_s == 10.0
-    assert case.limits.max_acceleration_rad_s2 is None
-    assert case.limits.segment_time_bounds_s == (0.05, 0.1)
-    assert case.task.degrees == (4, 3, 3, 4)
+    config = parse_config(default_config_text("paper"))
+    # Both readings of the paper (Table 3's t >= 0.05 s and the stated t >= 0.01 s), each
+    # with and without a 400 rad/s² acceleration limit; always 10 rad/s.
+    readings = {
+        (c.limits.segment_time_bounds_s, c.limits.max_acceleration_rad_s2) for c in config.cases
+    }
+    assert readings == {
+        ((0.05, 0.1), None),
+        ((0.01, 0.1), None),
+        ((0.05, 0.1), 400.0),
+        ((0.01, 0.1), 400.0),
+    }
+    for case in config.cases:
+        assert case.limits.max_velocity_rad_s == 10.0
+        assert case.task.degrees == (4, 3, 3, 4)
+    kinds = {solver.kind for solver in config.solvers}
+    assert kinds == {"improved_pso", "standard_pso", "ipopt"}
     for solver in config.solvers:
         assert solver.seeds == tuple(range(30))
-        assert solver.options["n_particles"] == 20 and solver.options["n_iterations"] == 200
-    assert "[solvers.ipopt]" in default_config_text("paper")
+        if solver.kind != "ipopt":
+            assert solver.options["n_particles"] == 20 and solver.options["n_iterations"] == 200
+    graded = config.solver("improved_pso_graded")
+    assert graded.kind == "improved_pso" and graded.options["constraint_handling"] == "graded"
+
+
+def test_labelled_solver_variant_needs_a_known_solver():
+    base = default_config_text("smoke").split("[solvers.improved_pso]")[0]
+    with pytest.raises(ConfigError, match=r"solvers\.fast\.solver"):
+        parse_config(base + '[solvers.fast]\nsolver = "genetic"\nseeds = 1\n')
+    config = parse_config(base + '[solvers.fast]\nsolver = "standard_pso"\nseeds = 1\n')
+    assert config.solvers[0].name == "fast" and config.solvers[0].kind == "standard_pso"
 
 
 V10 = "[limits]\nmax_velocity_rad_s = 10\n"
