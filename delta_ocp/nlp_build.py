@@ -99,8 +99,9 @@ class SegmentTimeNLP:
     n_equalities : int, N * J
     slot_counts : tuple of (segment, order, count), in parameter order; each count is
         repeated for every joint (joint-major inside a (segment, order) block)
-    n_slot_layers : int, copies of the slots: layer 0 holds the critical points of the
-        current iterate, layer i those of i rounds before (memory against cycling)
+    n_slot_layers : int, copies of the slots, oldest first: layer i holds the critical
+        points found at exchange round i (the whole set stays constrained, so the
+        exchange cannot cycle); their rows are the last ones, one block per layer
     build_time_s : float, wall time of building the solver
     options : dict, the nlpsol options used
     """
@@ -130,6 +131,11 @@ class SegmentTimeNLP:
         return sum(count for _, _, count in self.slot_counts) * self.n_joints
 
     @property
+    def n_layer_rows(self) -> int:
+        """Number of constraint rows of one slot layer (the last block per layer)."""
+        return sum(count for _, _, count in self.slot_counts) * self.n_joints
+
+    @property
     def n_constraints(self) -> int:
         """Number of constraint rows m."""
         return self.n_equalities + int(self.row_order.size)
@@ -145,7 +151,7 @@ class SegmentTimeNLP:
     def pack_parameters(self, knots_rad: np.ndarray, slot_layers) -> np.ndarray:
         """Return the parameter vector from knots (n + 1, J) and n_slot_layers slot vectors.
 
-        ``slot_layers[0]`` is the newest layer; each is a (n_slots,) vector.
+        ``slot_layers`` is oldest first; each is a (n_slots,) vector.
         """
         if len(slot_layers) != self.n_slot_layers:
             raise ValueError(f"{self.n_slot_layers} slot layers expected, got {len(slot_layers)}")
@@ -275,6 +281,8 @@ def build_segment_time_nlp(
     slot_symbols: list[list] = [[] for _ in range(layers)]
     slot_counts = []
     row_order, row_joint = [], []
+    layer_rows: list[list] = [[] for _ in range(layers)]
+    layer_meta: list[list] = [[] for _ in range(layers)]
     for k, degree in enumerate(degrees):
         seg = coeffs[offsets[k] : offsets[k + 1], :]
         for r in active_orders:
@@ -292,12 +300,21 @@ def build_segment_time_nlp(
             # bounded away from 0, so the division is smooth.
             scale = 1.0 / times[k] ** r
             for j in range(joints):
-                points = _grid_points(degree, r, k, n, grid)
-                points += [layer[i, j] for layer in slots for i in range(count)]
-                for s in points:
+                for s in _grid_points(degree, r, k, n, grid):
                     rows.append(_derivative_at(seg[:, j], r, s) * scale)
                     row_order.append(r)
                     row_joint.append(j)
+                for layer in range(layers):
+                    for i in range(count):
+                        point = slots[layer][i, j]
+                        layer_rows[layer].append(_derivative_at(seg[:, j], r, point) * scale)
+                        layer_meta[layer].append((r, j))
+    # Slot rows come last, layer after layer: the NLP with k + 1 layers extends the one
+    # with k by one block of rows, so the exchange loop can carry its multipliers over.
+    for layer in range(layers):
+        rows.extend(layer_rows[layer])
+        row_order.extend(r for r, _ in layer_meta[layer])
+        row_joint.extend(j for _, j in layer_meta[layer])
 
     x = ca.vertcat(times, ca.vec(coeffs))
     p = ca.vertcat(ca.vec(knots), *(sym for layer in slot_symbols for sym in layer))
@@ -332,7 +349,7 @@ def build_segment_time_nlp(
     return built
 
 
-@lru_cache(maxsize=16)
+@lru_cache(maxsize=128)
 def cached_segment_time_nlp(
     degrees: tuple[int, ...],
     active_orders: tuple[int, ...],

@@ -119,28 +119,37 @@ def certify_by_scaling(
 
 def _run_start(
     problem: SegmentTimeProblem,
-    nlp: SegmentTimeNLP,
+    nlp_with_layers,
     start_s: np.ndarray,
     *,
     max_rounds: int,
+    max_layers: int,
     tolerance: float,
     exchange_tolerance: float,
     warm_start: bool = True,
 ) -> StartOutcome:
+    """Run the exchange loop from one start; ``nlp_with_layers(k)`` is the NLP with k layers.
+
+    Round k solves the NLP whose slots hold the critical points of the start and of
+    rounds 1..k-1 (at most ``max_layers``, the oldest dropped first). Its constraint
+    rows extend those of round k - 1 by one block, so the multipliers carry over.
+    """
     lower, upper = problem.time_bounds_s
     n = problem.n_segments
     times = np.clip(np.asarray(start_s, dtype=float), lower, upper)
-    lbg, ubg = nlp.constraint_bounds(problem.limits)
-    lbx = np.concatenate([np.full(n, lower), np.full(nlp.n_equalities, -np.inf)])
-    ubx = np.concatenate([np.full(n, upper), np.full(nlp.n_equalities, np.inf)])
-    x0 = nlp.pack_x(times, _stacked_coefficients(problem, times))
-    layers = [nlp.slot_values(_padded_coefficients(problem, times))] * nlp.n_slot_layers
+    first = nlp_with_layers(1)
+    lbx = np.concatenate([np.full(n, lower), np.full(first.n_equalities, -np.inf)])
+    ubx = np.concatenate([np.full(n, upper), np.full(first.n_equalities, np.inf)])
+    x0 = first.pack_x(times, _stacked_coefficients(problem, times))
+    layers = [first.slot_values(_padded_coefficients(problem, times))]
     iterations = calls = rounds = 0
     status = "not_run"
     violation = np.inf
     warm: dict = {}
     best: tuple | None = None
     for _ in range(max_rounds):
+        nlp = nlp_with_layers(len(layers))
+        lbg, ubg = nlp.constraint_bounds(problem.limits)
         params = nlp.pack_parameters(problem.knots_rad, layers)
         solver = nlp.warm_solver if warm else nlp.solver
         solution = solver(x0=x0, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **warm)
@@ -160,11 +169,20 @@ def _run_start(
         if violation <= max(tolerance, exchange_tolerance) or status in _INFEASIBLE_STATUSES:
             break
         x0 = x_opt
+        dropped = int(len(layers) >= max_layers)
+        layers = [*layers[dropped:], nlp.slot_values(_padded_coefficients(problem, times))]
         if warm_start:
-            warm = {"lam_x0": solution["lam_x"], "lam_g0": solution["lam_g"]}
-        layers = [nlp.slot_values(_padded_coefficients(problem, times)), *layers[:-1]]
-        # Every round's iterate is certified by scaling and the cheapest kept: in a flat
-        # valley the exchange can cycle, and a later round is then not better.
+            lam_g = np.asarray(solution["lam_g"], dtype=float).ravel()
+            fixed = nlp.n_constraints - nlp.n_slot_layers * nlp.n_layer_rows
+            lam_g = np.concatenate(
+                [
+                    lam_g[:fixed],
+                    lam_g[fixed + dropped * nlp.n_layer_rows :],
+                    np.zeros(nlp.n_layer_rows),  # the new layer's rows start inactive
+                ]
+            )
+            warm = {"lam_x0": solution["lam_x"], "lam_g0": lam_g}
+        # Every round's iterate is certified by scaling and the cheapest kept.
         best = _keep_cheaper(best, problem, times, violation, tolerance)
     best = _keep_cheaper(best, problem, times, violation, tolerance)
     certified_times, scale, certified, violation = best
@@ -290,9 +308,14 @@ def solve_ipopt(
     )
     wall_start = time.perf_counter()
     key = (problem.degrees, problem.limits.active_orders, problem.knots_rad.shape[1])
-    hits_before = cached_segment_time_nlp.cache_info().hits
-    nlp = cached_segment_time_nlp(*key, int(n_grid_intervals), int(n_slot_layers))
-    built_now = cached_segment_time_nlp.cache_info().hits == hits_before
+    misses_before = cached_segment_time_nlp.cache_info().misses
+    built: dict[int, SegmentTimeNLP] = {}
+
+    def nlp_with_layers(count: int) -> SegmentTimeNLP:
+        if count not in built:
+            built[count] = cached_segment_time_nlp(*key, int(n_grid_intervals), count)
+        return built[count]
+
     start_rows = _starts(problem, starts, n_random_starts, seed, include_upper_start)
     outcomes: list[StartOutcome] = []
     errors: list[str] = []
@@ -301,9 +324,10 @@ def solve_ipopt(
             outcomes.append(
                 _run_start(
                     problem,
-                    nlp,
+                    nlp_with_layers,
                     row,
                     max_rounds=max_rounds,
+                    max_layers=n_slot_layers,
                     tolerance=tolerance,
                     exchange_tolerance=exchange_tolerance,
                 )
@@ -348,19 +372,22 @@ def solve_ipopt(
         max_violation = float(check.max_violation[0])
     else:
         ratios, max_violation = (np.nan, np.nan, np.nan), np.nan
+    # Built on first use per (shape, layer count); one-time costs, reported apart.
+    built_now = cached_segment_time_nlp.cache_info().misses > misses_before
+    largest = nlp_with_layers(max(built))
     info = {
         "return_status": best.return_status if best is not None else "exception",
         "return_statuses": [o.return_status for o in outcomes],
         "scale": best.scale if best is not None else np.nan,
         "violation_before_scale": best.violation_before_scale if best is not None else np.nan,
         "rounds": [o.rounds for o in outcomes],
-        "build_time_s": nlp.build_time_s,
+        "build_time_s": sum(nlp.build_time_s for nlp in built.values()),
         "built_now": built_now,
         "n_starts": int(start_rows.shape[0]),
-        "n_variables": problem.n_segments + nlp.n_equalities,
-        "n_constraints": nlp.n_constraints,
+        "n_variables": problem.n_segments + largest.n_equalities,
+        "n_constraints": largest.n_constraints,
         "errors": errors,
-        "ipopt_options": dict(nlp.options),
+        "ipopt_options": dict(largest.options),
     }
     history = {
         "start_s": start_rows,
