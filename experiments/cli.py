@@ -187,8 +187,8 @@ def _summary_text(summary) -> str:
         ("runs", "runs", "{:d}"),
         ("feasible", "feasible_fraction", "{:.0%}"),
         ("best cert. (s)", "best_certified_total_time_s", "{:.6f}"),
-        ("median (s)", "median_total_time_s", "{:.6f}"),
-        ("worst (s)", "worst_total_time_s", "{:.6f}"),
+        ("median (s)", "median_certified_total_time_s", "{:.6f}"),
+        ("worst (s)", "worst_certified_total_time_s", "{:.6f}"),
         ("gap (%)", "gap_median_to_best_certified_pct", "{:.3f}"),
         ("wall (s)", "median_wall_time_s", "{:.3f}"),
     ]

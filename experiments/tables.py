@@ -3,10 +3,11 @@
 Written by :func:`write_tables` from ``runs.csv`` alone (plus the config), so they
 can be regenerated without re-running:
 
-- ``summary.csv``: per case × solver, statistics of the total time over all seeds
-  (best, median, worst, std), the best *certified* (exactly feasible) time, the
-  feasible fraction, median wall time and evaluations, and the gap of the median
-  to the best certified time of the case over all solvers, %.
+- ``summary.csv``: per case × solver, statistics of the total time over the seeds
+  whose result is *certified* (exactly feasible): best, median, worst, std; the
+  feasible fraction, the worst max_violation over all seeds, median wall time and
+  evaluations, and the gap of the median to the best certified time of the case
+  over all solvers, %.
 - ``table2_joint_angles.csv``: IK of every key point against the paper's Table 2.
 - ``table3_segment_times.csv``: the paper's Table 3 rows re-checked exactly under
   the case's limits, beside each solver's certified best and median run.
@@ -63,23 +64,22 @@ def summary_table(runs: pd.DataFrame) -> pd.DataFrame:
     """Return one row per case × solver (in runs.csv order) of the statistics above."""
     rows = []
     for (case, solver), group in runs.groupby(["case", "solver"], sort=False):
-        total = group["total_time_s"].astype(float)
         feasible = group["feasible"]
+        # Statistics of the motion time count certified runs only: an infeasible run's
+        # shorter time is not an achievement (its share shows in feasible_fraction).
+        total = group.loc[feasible, "total_time_s"].astype(float)
         case_best = runs.loc[(runs["case"] == case) & runs["feasible"], "total_time_s"].min()
-        median = float(total.median())
+        median = float(total.median()) if len(total) else np.nan
         rows.append(
             {
                 "case": case,
                 "solver": solver,
                 "runs": len(group),
                 "feasible_fraction": float(feasible.mean()),
-                "best_total_time_s": float(total.min()),
-                "median_total_time_s": median,
-                "worst_total_time_s": float(total.max()),
-                "std_total_time_s": float(total.std(ddof=0)),
-                "best_certified_total_time_s": float(total[feasible].min())
-                if feasible.any()
-                else np.nan,
+                "best_certified_total_time_s": float(total.min()) if len(total) else np.nan,
+                "median_certified_total_time_s": median,
+                "worst_certified_total_time_s": float(total.max()) if len(total) else np.nan,
+                "std_certified_total_time_s": float(total.std(ddof=0)) if len(total) else np.nan,
                 "max_violation_worst": float(group["max_violation"].max()),
                 "median_wall_time_s": float(group["wall_time_s"].median()),
                 "median_n_evaluations": float(group["n_evaluations"].median()),
@@ -285,7 +285,7 @@ def _headline(config: ExperimentConfig, frames: dict) -> list[str]:
                     f"limits under the exact check (max_violation {row['max_violation']:+.3%})"
                 )
         medians = ", ".join(
-            f"{r.solver} median {r.median_total_time_s:.6f} s "
+            f"{r.solver} median {r.median_certified_total_time_s:.6f} s "
             f"({r.feasible_fraction:.0%} feasible, {r.median_wall_time_s:.3f} s per run)"
             for r in rows.itertuples()
         )
@@ -307,7 +307,7 @@ def report_markdown(config: ExperimentConfig, frames: dict, out_dir: Path) -> st
         lines.append(f"- `{case.id}`: {degrees} spline, {_limits_text(case)}")
     lines += ["", "## Headline", ""]
     lines += _headline(config, frames)
-    lines += ["", "## Solvers (per case, over all seeds)", ""]
+    lines += ["", "## Solvers (per case; time statistics over the certified seeds)", ""]
     shown = summary[
         [
             "case",
@@ -315,9 +315,9 @@ def report_markdown(config: ExperimentConfig, frames: dict, out_dir: Path) -> st
             "runs",
             "feasible_fraction",
             "best_certified_total_time_s",
-            "median_total_time_s",
-            "worst_total_time_s",
-            "std_total_time_s",
+            "median_certified_total_time_s",
+            "worst_certified_total_time_s",
+            "std_certified_total_time_s",
             "max_violation_worst",
             "median_wall_time_s",
             "median_n_evaluations",

@@ -108,7 +108,8 @@ def test_smoke_config_runs_end_to_end(smoke_config, tmp_path, capsys):
 
     header, summary = read_csv(out / "summary.csv")
     for column in (
-        "best_total_time_s", "median_total_time_s", "worst_total_time_s", "std_total_time_s",
+        "best_certified_total_time_s", "median_certified_total_time_s",
+        "worst_certified_total_time_s", "std_certified_total_time_s",
         "feasible_fraction", "median_wall_time_s", "median_n_evaluations",
         "gap_median_to_best_certified_pct",
     ):  # fmt: skip

@@ -34,18 +34,18 @@ def test_summary_statistics_by_hand():
     summary = summary_table(hand_runs()).set_index("solver")
     p, q = summary.loc["p"], summary.loc["q"]
     assert p["runs"] == 3 and p["feasible_fraction"] == pytest.approx(2 / 3)
-    assert (p["best_total_time_s"], p["median_total_time_s"], p["worst_total_time_s"]) == (
-        pytest.approx(0.20),
-        pytest.approx(0.30),
-        pytest.approx(0.40),
-    )
-    assert p["std_total_time_s"] == pytest.approx(np.sqrt(((0.1**2) * 2) / 3))
-    assert p["best_certified_total_time_s"] == pytest.approx(0.30)
+    # Motion-time statistics count the certified runs only: p's 0.20 s run is infeasible.
+    assert (
+        p["best_certified_total_time_s"],
+        p["median_certified_total_time_s"],
+        p["worst_certified_total_time_s"],
+    ) == (pytest.approx(0.30), pytest.approx(0.35), pytest.approx(0.40))
+    assert p["std_certified_total_time_s"] == pytest.approx(0.05)
     assert p["median_wall_time_s"] == pytest.approx(2.0)
     assert p["median_n_evaluations"] == pytest.approx(20)
     assert p["max_violation_worst"] == pytest.approx(0.5)
-    # (0.30 - 0.25) / 0.25 = 20 %; q's median is the best certified time itself.
-    assert p["gap_median_to_best_certified_pct"] == pytest.approx(20.0)
+    # (0.35 - 0.25) / 0.25 = 40 %; q's median is the best certified time itself.
+    assert p["gap_median_to_best_certified_pct"] == pytest.approx(40.0)
     assert q["gap_median_to_best_certified_pct"] == pytest.approx(0.0)
 
 
