@@ -47,7 +47,12 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 JOINT_COLOURS = ("tab:blue", "tab:orange", "tab:green")
-SOLVER_LABELS = {"improved_pso": "improved PSO", "standard_pso": "standard PSO", "ipopt": "IPOPT"}
+SOLVER_LABELS = {
+    "improved_pso": "improved PSO",
+    "standard_pso": "standard PSO",
+    "ipopt": "IPOPT",
+    "improved_pso_graded": "improved PSO, graded",
+}
 _QUANTITIES = {
     "position": ("position_rad", "joint angle (deg)", 1),
     "velocity": ("velocity_rad_s", "joint velocity (rad/s)", 1),
