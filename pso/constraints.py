@@ -26,7 +26,9 @@ Constraint handling decides which of two ``(f, violation)`` pairs is *better*:
     ``f + rho * violation``, a slightly infeasible point can never beat a feasible one.
     Because the smaller violation wins, the bests are attracted towards feasibility
     even when no particle is feasible. The handled fitness reported for a particle is
-    its raw ``f``.
+    its raw ``f``. Equivalently, this is the violation-proportional graded penalty
+    ``C + violation`` for infeasible particles (``f`` for feasible ones) with ``C`` above
+    every feasible ``f``: the same comparisons, with no weight to choose.
 """
 
 from collections.abc import Callable
