@@ -95,9 +95,12 @@ def inverse_kinematics(
         discriminant = a * a + b * b - c * c
         if np.any(discriminant < 0.0):
             bad = int(np.argmax(discriminant < 0.0))
+            # c > 0 means the rod is longer than any elbow-wrist distance: too close.
+            where = "too close to" if c[bad] > 0.0 else "too far from"
             raise UnreachablePointError(
-                f"point {points[bad].tolist()} mm is unreachable by arm {arm + 1}: "
-                f"the lower arm ({geometry.lower_arm_mm:g} mm) cannot span the distance"
+                f"point {points[bad].tolist()} mm is unreachable by arm {arm + 1}: it is "
+                f"{where} the shoulder for the {geometry.upper_arm_mm:g} mm upper and "
+                f"{geometry.lower_arm_mm:g} mm lower arm"
             )
         angles[:, arm] = half_angle_root(a, b, c, np.sqrt(discriminant), branch)
     if check_limits:

@@ -213,8 +213,8 @@ def _command_ik(args) -> int:
     point = np.array([args.x, args.y, args.z])
     try:
         angles = inverse_kinematics(point, config.robot.geometry())
-    except DeltaOCPError as exc:
-        raise ConfigError(f"point {point.tolist()} mm: {exc}") from exc
+    except DeltaOCPError as exc:  # its message already names the point
+        raise ConfigError(str(exc)) from exc
     degrees = np.degrees(angles)
     print(
         f"point ({args.x:g}, {args.y:g}, {args.z:g}) mm -> joint angles (deg): "
