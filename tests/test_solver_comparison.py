@@ -61,6 +61,11 @@ def compare_on(problem: dk.SegmentTimeProblem, seeds) -> tuple[float, float]:
             assert_certified(problem, r)
     best_pso = min((r.fun for r in pso_results if r.success), default=np.inf)
     assert starts, "no PSO run found a feasible point on a problem feasible at the top bound"
+    # Started from the PSO results as well, IPOPT can only improve on them.
+    polished = solve_ipopt(problem, seed=0, starts=starts)
+    assert polished.success, polished.message
+    assert_certified(problem, polished)
+    assert polished.fun <= best_pso + 1e-12
     return ipopt.fun, best_pso
 
 
