@@ -47,16 +47,17 @@ def arm_frame_coefficients(x, y, z, geometry: DeltaGeometry, arm_angle_rad: floa
     return a, b, c
 
 
-def _as_points(points_mm) -> tuple[np.ndarray, bool]:
-    points = np.asarray(points_mm, dtype=float)
-    single = points.ndim == 1
-    points = np.atleast_2d(points)
-    if points.ndim != 2 or points.shape[1] != 3:
-        raise DeltaOCPError(f"points_mm must have shape (3,) or (N, 3), got {np.shape(points_mm)}")
-    if not np.all(np.isfinite(points)):
-        bad = np.argwhere(~np.isfinite(points))[0][0]
-        raise DeltaOCPError(f"points_mm[{bad}] is not finite: {points[bad].tolist()}")
-    return points, single
+def _as_triples(name: str, value) -> tuple[np.ndarray, bool]:
+    """Return ``value`` as a finite (N, 3) float array and whether it was a single (3,)."""
+    array = np.asarray(value, dtype=float)
+    single = array.ndim == 1
+    array = np.atleast_2d(array)
+    if array.ndim != 2 or array.shape[1] != 3:
+        raise DeltaOCPError(f"{name} must have shape (3,) or (N, 3), got {np.shape(value)}")
+    if not np.all(np.isfinite(array)):
+        bad = np.argwhere(~np.isfinite(array))[0][0]
+        raise DeltaOCPError(f"{name}[{bad}] is not finite: {array[bad].tolist()}")
+    return array, single
 
 
 def inverse_kinematics(
@@ -87,7 +88,7 @@ def inverse_kinematics(
     """
     if branch not in (1, -1):
         raise DeltaOCPError(f"branch must be +1 or -1, got {branch!r}")
-    points, single = _as_points(points_mm)
+    points, single = _as_triples("points_mm", points_mm)
     x, y, z = points.T
     angles = np.empty_like(points)
     for arm, phi in enumerate(geometry.arm_angles_rad):
@@ -158,13 +159,7 @@ def forward_kinematics(angles_rad, geometry: DeltaGeometry = PAPER_GEOMETRY) -> 
     Closed form: intersection of the three spheres of radius L2 about the shifted
     elbows, keeping the root on the effector side (the larger z).
     """
-    angles = np.asarray(angles_rad, dtype=float)
-    single = angles.ndim == 1
-    angles = np.atleast_2d(angles)
-    if angles.ndim != 2 or angles.shape[1] != 3:
-        raise DeltaOCPError(f"angles_rad must have shape (3,) or (N, 3), got {angles.shape}")
-    if not np.all(np.isfinite(angles)):
-        raise DeltaOCPError("angles_rad contains NaN or inf")
+    angles, single = _as_triples("angles_rad", angles_rad)
     centres = elbow_centres_mm(angles, geometry)
     p1, p2, p3 = centres[:, 0], centres[:, 1], centres[:, 2]
     d12 = p2 - p1

@@ -273,7 +273,7 @@ def test_out_of_range_angle_names_joint_angle_and_range():
 def test_non_finite_point_is_rejected(bad):
     with pytest.raises(DeltaOCPError, match=r"points_mm\[1\] is not finite"):
         inverse_kinematics([[0.0, 0.0, 900.0], [0.0, bad, 900.0]])
-    with pytest.raises(DeltaOCPError, match="NaN or inf"):
+    with pytest.raises(DeltaOCPError, match=r"angles_rad\[0\] is not finite"):
         forward_kinematics([0.1, bad, 0.2])
 
 
