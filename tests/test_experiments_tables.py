@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -83,15 +84,30 @@ def test_store_appends_sorts_and_survives_a_torn_line(tmp_path):
 
 @pytest.mark.slow
 def test_default_run_from_any_directory(tmp_path):
-    """`python -m experiments run` with no config runs the shipped paper config (about 10 s)."""
+    """`python -m experiments run` with no config runs the shipped paper config (~30 s).
+
+    Its numbers must be those committed in results/paper/ (timing columns aside), so the
+    committed reference run is what the code produces now.
+    """
     completed = subprocess.run(
         [sys.executable, "-m", "experiments", "run", "--jobs", "2"],
         cwd=tmp_path,
         capture_output=True,
         text=True,
-        timeout=300,
+        timeout=600,
     )
     assert completed.returncode == 0, completed.stderr
-    _, rows = read_runs(tmp_path / "results" / "paper" / "runs.csv")
-    assert len(rows) == 90
-    assert (tmp_path / "results" / "paper" / "plots" / "fig10_convergence.png").is_file()
+    out = tmp_path / "results" / "paper"
+    _, rows = read_runs(out / "runs.csv")
+    assert len(rows) == 4 * 4 * 30  # cases x solvers x seeds
+    assert (out / "plots" / "paper-v10_t0.05" / "fig10_convergence.png").is_file()
+    committed = Path(__file__).resolve().parents[1] / "results" / "paper" / "runs.csv"
+    if not committed.is_file():
+        pytest.skip("no committed results/paper/runs.csv beside the tests")
+    _, reference = read_runs(committed)
+    assert [(r["case"], r["solver"], r["seed"]) for r in rows] == [
+        (r["case"], r["solver"], r["seed"]) for r in reference
+    ]
+    for new, old in zip(rows, reference, strict=True):
+        assert new["feasible"] == old["feasible"], (new["case"], new["solver"], new["seed"])
+        assert float(new["total_time_s"]) == pytest.approx(float(old["total_time_s"]), rel=1e-9)
