@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import DeltaOCPError
-from .peaks import SplinePeaks, derivative, exact_peaks, horner
+from .peaks import SplinePeaks, critical_points, derivative, exact_peaks, horner
 from .spline_system import DEFAULT_DEGREES, solve_coefficients, spline_structure
 
 __all__ = ["JointSpline", "fit_spline", "validate_segment_times"]
@@ -129,6 +129,18 @@ class JointSpline:
     def peaks(self) -> SplinePeaks:
         """Exact per-segment, per-joint maxima of |q'|, |q''|, |q'''|, shape (n, J) each."""
         return exact_peaks(self.coefficients[None], self.segment_times_s[None]).squeeze()
+
+    def angle_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """Exact (min, max) joint angle over the whole motion, each shape (J,), rad.
+
+        From the end points and the real roots of q' in every segment, no sampling: the
+        knots lie in the joint range, but a polynomial can overshoot between them.
+        """
+        coeffs = np.swapaxes(self.coefficients, -1, -2)  # (n, J, D + 1)
+        with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+            candidates = critical_points(derivative(coeffs))
+        values = horner(coeffs, candidates)  # (n, J, K)
+        return values.min(axis=(0, 2)), values.max(axis=(0, 2))
 
     def local_coefficients(self) -> list[np.ndarray]:
         """Per segment, the paper's a_jkm in local time tau (s): list of (d_k + 1, J) arrays.

@@ -275,6 +275,21 @@ def _check_text(case, problem, times) -> str:
             f"  max |{name}| {values[k, j]:.6f} {unit} (segment {k + 1}, joint {j + 1}); "
             f"{limit_text}"
         )
+    low_rad, high_rad = problem.spline(times).angle_range()
+    range_low, range_high = np.degrees(problem.geometry.joint_limits_rad)
+    inside = bool(
+        np.all(np.degrees(low_rad) >= range_low) and np.all(np.degrees(high_rad) <= range_high)
+    )
+    lines.append(
+        "  joint angles over the motion (deg): "
+        + ", ".join(
+            f"joint {j + 1} [{lo:.3f}, {hi:.3f}]"
+            for j, (lo, hi) in enumerate(
+                zip(np.degrees(low_rad), np.degrees(high_rad), strict=True)
+            )
+        )
+        + f"; joint range [{range_low:g}, {range_high:g}]: {'inside' if inside else 'OUTSIDE'}"
+    )
     violation = float(check.max_violation[0])
     verdict = "feasible" if check.feasible[0] else "INFEASIBLE"
     lines.append(f"  max_violation = {violation:.6g} ({100 * violation:.4f} %): {verdict}")

@@ -290,3 +290,23 @@ def test_evaluation_outside_the_motion_is_rejected():
         spline.evaluate([0.1], order=5)
     with pytest.raises(DeltaOCPError, match="num must be"):
         spline.sample(1)
+
+
+@pytest.mark.parametrize("degrees", SEQUENCES, ids=seq_id)
+@pytest.mark.parametrize("seed", range(5))
+def test_angle_range_is_exact_against_a_dense_sample(degrees, seed):
+    knots, times = random_case(seed, degrees)
+    spline = fit_spline(knots, times, degrees)
+    low, high = spline.angle_range()
+    # Dense sample of every segment, evaluated independently in local time with numpy.
+    samples = np.concatenate(
+        [
+            P.polyval(np.linspace(0.0, t, 100_001), a).T
+            for a, t in zip(spline.local_coefficients(), spline.segment_times_s, strict=True)
+        ]
+    )
+    scale = np.max(np.abs(knots))
+    assert np.all(low <= samples.min(axis=0) + 1e-12 * scale)
+    assert np.all(high >= samples.max(axis=0) - 1e-12 * scale)
+    assert np.allclose(low, samples.min(axis=0), rtol=0, atol=1e-9 * scale)
+    assert np.allclose(high, samples.max(axis=0), rtol=0, atol=1e-9 * scale)
