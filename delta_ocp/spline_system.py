@@ -258,7 +258,7 @@ class _CondensedPlan:
     ``n - 1 .. meet`` backward from the end (each in its reversed time u = 1 - s),
     and the two C2 states are matched at knot ``meet``. ``free_segment[i]`` and
     ``free_power[i]`` locate free coefficient i (i = 0, 1), in the direction its
-    segment is swept; ``drive[k]`` (2, 2) is what each adds to segment k's normalised
+    segment is swept, and ``free_to_segment`` (n, 2) is 1 where coefficient i lives; ``drive[k]`` (2, 2) is what each adds to segment k's normalised
     end derivatives; ``direction[k]`` is +1 forward, -1 backward; ``steps`` lists the
     sweep as (from segment, to segment, column of ``numerator``/``denominator`` giving
     the time ratio t_to / t_from); ``reverse`` (D + 1, D + 1) maps the coefficients of
@@ -269,6 +269,7 @@ class _CondensedPlan:
     max_degree: int
     meet: int
     free_segment: np.ndarray
+    free_to_segment: np.ndarray
     free_power: np.ndarray
     drive: np.ndarray
     direction: np.ndarray
@@ -306,7 +307,13 @@ def _condensed_plan(degrees: tuple[int, ...]) -> _CondensedPlan | None:
     )
     free_segment = np.array([k for k, _ in free])
     free_power = np.array([m for _, m in free])
-    for array in (drive, direction, numerator, denominator, reverse, free_segment, free_power):
+    # c3 = rise - c1 - c2 - (free coefficients of that segment): one product for both.
+    free_to_segment = np.zeros((n, len(free)))
+    free_to_segment[free_segment, np.arange(len(free))] = 1.0
+    for array in (
+        drive, direction, numerator, denominator, reverse, free_segment, free_power,
+        free_to_segment,
+    ):  # fmt: skip
         array.setflags(write=False)
     return _CondensedPlan(
         n_segments=n,
@@ -314,6 +321,7 @@ def _condensed_plan(degrees: tuple[int, ...]) -> _CondensedPlan | None:
         meet=meet,
         free_segment=free_segment,
         free_power=free_power,
+        free_to_segment=free_to_segment,
         drive=drive,
         direction=direction,
         steps=tuple((a, b, i) for i, (a, b) in enumerate(steps)),
@@ -389,7 +397,9 @@ def _solve_condensed(plan: _CondensedPlan, times: np.ndarray, knots: np.ndarray)
     free = adjugate @ residual[:, :, :joints]
     free /= det[:, None, None]
 
-    local = np.zeros((batch, n, plan.max_degree + 1, joints))
+    # Stored powers-first, (D + 1, B, n, J), and returned as a (B, n, D + 1, J) view:
+    # exact_peaks wants one contiguous row per power and then needs no copy.
+    local = np.zeros((plan.max_degree + 1, batch, n, joints)).transpose(1, 2, 0, 3)
     local[:, :, 0] = start_position
     start = local[:, :, 1:3]
     np.matmul(states[..., joints:], free[:, None], out=start)
@@ -398,8 +408,7 @@ def _solve_condensed(plan: _CondensedPlan, times: np.ndarray, knots: np.ndarray)
     cubic = local[:, :, 3]
     np.subtract(rise, start[:, :, 0], out=cubic)
     cubic -= start[:, :, 1]
-    for i in (0, 1):
-        cubic[:, plan.free_segment[i]] -= free[:, i]
+    cubic -= plan.free_to_segment @ free
     if meet < n:
         local[:, meet:] = plan.reverse @ local[:, meet:]
     return local
