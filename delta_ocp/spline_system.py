@@ -258,10 +258,11 @@ class _CondensedPlan:
     ``n - 1 .. meet`` backward from the end (each in its reversed time u = 1 - s),
     and the two C2 states are matched at knot ``meet``. ``free_segment[i]`` and
     ``free_power[i]`` locate free coefficient i (i = 0, 1), in the direction its
-    segment is swept, and ``free_to_segment`` (n, 2) is 1 where coefficient i lives; ``drive[k]`` (2, 2) is what each adds to segment k's normalised
-    end derivatives; ``direction[k]`` is +1 forward, -1 backward; ``steps`` lists the
-    sweep as (from segment, to segment, column of ``numerator``/``denominator`` giving
-    the time ratio t_to / t_from); ``reverse`` (D + 1, D + 1) maps the coefficients of
+    segment is swept, and ``free_to_segment`` (n, 2) is 1 where coefficient i lives;
+    ``drive[k]`` (2, 2) is what each adds to segment k's normalised end derivatives;
+    ``direction[k]`` is +1 forward, -1 backward; ``steps`` lists the sweep as (from
+    segment, to segment, column of ``numerator``/``denominator`` giving the time ratio
+    t_to / t_from); ``reverse`` (D + 1, D + 1) maps the coefficients of
     r(u) to those of q(s) = r(1 - s).
     """
 
