@@ -32,7 +32,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from .peaks import derivative
+from .peaks import companion_roots, derivative
 from .spline_system import spline_structure
 
 __all__ = [
@@ -190,15 +190,10 @@ def _polynomial_roots(coeffs: np.ndarray) -> np.ndarray:
 
     A (near-)vanishing leading coefficient makes one root huge; it is mapped to NaN.
     """
-    degree = coeffs.shape[-1] - 1
     lead = coeffs[..., -1]
     scale = np.max(np.abs(coeffs), axis=-1)
     degenerate = np.abs(lead) <= 1e-14 * np.where(scale > 0.0, scale, 1.0)
-    safe_lead = np.where(degenerate, 1.0, lead)
-    companion = np.zeros((*coeffs.shape[:-1], degree, degree))
-    companion[..., 1:, :-1] = np.eye(degree - 1)
-    companion[..., :, -1] = -coeffs[..., :-1] / safe_lead[..., None]
-    roots = np.linalg.eigvals(companion)
+    roots = companion_roots(coeffs, np.where(degenerate, 1.0, lead))
     return np.where(degenerate[..., None], np.nan, roots)
 
 

@@ -113,9 +113,21 @@ def _quadratic_candidates(c0, c1, c2) -> np.ndarray:
     )
 
 
+def companion_roots(coeffs: np.ndarray, lead: np.ndarray) -> np.ndarray:
+    """Return the complex roots (..., D) of polynomials (..., D + 1), powers last.
+
+    ``lead`` (...) stands in for the leading coefficient (callers pass a non-zero
+    substitute where theirs vanishes).
+    """
+    degree = coeffs.shape[-1] - 1
+    companion = np.zeros((*coeffs.shape[:-1], degree, degree))
+    companion[..., 1:, :-1] = np.eye(degree - 1)
+    companion[..., :, -1] = -coeffs[..., :-1] / lead[..., None]
+    return np.linalg.eigvals(companion)
+
+
 def _companion_candidates(coeffs: np.ndarray, newton_steps: int = 3) -> np.ndarray:
     """Real parts of all roots (companion matrix, Newton-polished) and the lower-degree roots."""
-    degree = coeffs.shape[-1] - 1
     lead = coeffs[..., -1]
     scale = np.max(np.abs(coeffs), axis=-1)
     # A vanishing leading coefficient is replaced by a tiny one: the spurious root it
@@ -123,10 +135,7 @@ def _companion_candidates(coeffs: np.ndarray, newton_steps: int = 3) -> np.ndarr
     # roots of the truncated polynomial are added too, exact when the lead is 0.
     tiny = np.where(scale > 0.0, scale, 1.0) * 1e-14
     safe_lead = np.where(np.abs(lead) > tiny, lead, tiny)
-    companion = np.zeros(coeffs.shape[:-1] + (degree, degree))
-    companion[..., 1:, :-1] = np.eye(degree - 1)
-    companion[..., :, -1] = -coeffs[..., :-1] / safe_lead[..., None]
-    roots = np.clip(np.real(np.linalg.eigvals(companion)), -1.0, 2.0)
+    roots = np.clip(np.real(companion_roots(coeffs, safe_lead)), -1.0, 2.0)
     slope = derivative(coeffs)
     for _ in range(newton_steps):
         step = _safe_divide(horner(coeffs, roots), horner(slope, roots))
