@@ -269,7 +269,7 @@ def _headline(config: ExperimentConfig, frames: dict) -> list[str]:
         rows = summary[summary["case"] == case.id]
         certified = rows["best_certified_total_time_s"].min()
         text = (
-            f"- `{case.id}`: certified optimum {certified:.6f} s"
+            f"- `{case.id}`: certified optimum {certified:.7f} s"
             if np.isfinite(certified)
             else (f"- `{case.id}`: no certified-feasible run")
         )
@@ -285,7 +285,7 @@ def _headline(config: ExperimentConfig, frames: dict) -> list[str]:
                     f"limits under the exact check (max_violation {row['max_violation']:+.3%})"
                 )
         medians = ", ".join(
-            f"{r.solver} median {r.median_certified_total_time_s:.6f} s "
+            f"{r.solver} median {r.median_certified_total_time_s:.7f} s "
             f"({r.feasible_fraction:.0%} feasible, {r.median_wall_time_s:.3f} s per run)"
             for r in rows.itertuples()
         )
@@ -324,7 +324,7 @@ def report_markdown(config: ExperimentConfig, frames: dict, out_dir: Path) -> st
             "gap_median_to_best_certified_pct",
         ]
     ]
-    lines += [markdown_table(shown, 6)]
+    lines += [markdown_table(shown, 7)]
     lines += [
         "Times in s. `gap` is the median's excess over the best certified time of the case "
         "(all solvers), %. `max_violation` is max(peak/limit) − 1 under the exact check "
@@ -337,7 +337,7 @@ def report_markdown(config: ExperimentConfig, frames: dict, out_dir: Path) -> st
         "",
         "The paper's rows are re-evaluated under each case's limits with the exact peak check.",
         "",
-        markdown_table(frames[TABLE3_FILE], 6),
+        markdown_table(frames[TABLE3_FILE], 7),
         "## Reduction against every segment at 0.1 s",
         "",
         markdown_table(frames[REDUCTION_FILE], 6),
