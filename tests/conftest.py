@@ -9,10 +9,18 @@ numpy.polynomial.
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import pytest
+from hypothesis import settings
 from numpy.polynomial import polynomial as P
+
+# Property tests draw their examples from a fixed seed by default, so every run (CI
+# included) tests the same cases; HYPOTHESIS_PROFILE=explore searches afresh each run.
+settings.register_profile("deterministic", derandomize=True, database=None)
+settings.register_profile("explore", max_examples=1000)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "deterministic"))
 
 
 def _tau_row(degree: int, order: int, tau: float) -> np.ndarray:
