@@ -118,23 +118,19 @@ def _joint_figure(problem: SegmentTimeProblem, times_s, title: str, path: Path) 
     spline = problem.spline(times_s)
     limits = problem.limits
     figure, axes = plt.subplots(3, 1, figsize=(8, 9), sharex=True, constrained_layout=True)
-    vmax = limits.max_velocity_rad_s
-    amax = limits.max_acceleration_rad_s2
-    plot_joint_quantity(spline, "position", ax=axes[0], title="joint angle (Fig. 6)")
-    plot_joint_quantity(
-        spline,
-        "velocity",
-        ax=axes[1],
-        title="joint velocity (Fig. 7)",
-        limit=None if vmax is None else float(np.max(vmax)),
+    panels = (
+        ("position", "joint angle (Fig. 6)", None),
+        ("velocity", "joint velocity (Fig. 7)", limits.max_velocity_rad_s),
+        ("acceleration", "joint acceleration (Fig. 8)", limits.max_acceleration_rad_s2),
     )
-    plot_joint_quantity(
-        spline,
-        "acceleration",
-        ax=axes[2],
-        title="joint acceleration (Fig. 8)",
-        limit=None if amax is None else float(np.max(amax)),
-    )
+    for ax, (quantity, panel_title, limit) in zip(axes, panels, strict=True):
+        plot_joint_quantity(
+            spline,
+            quantity,
+            ax=ax,
+            title=panel_title,
+            limit=None if limit is None else float(np.max(limit)),
+        )
     axes[0].set_xlabel("")
     axes[1].set_xlabel("")
     times = ", ".join(f"{t:.4f}" for t in np.asarray(times_s))
