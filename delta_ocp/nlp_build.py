@@ -127,12 +127,10 @@ class SegmentTimeNLP:
 
     @property
     def n_slots(self) -> int:
-        """Number of slot parameters (critical-point abscissae) in one layer."""
-        return sum(count for _, _, count in self.slot_counts) * self.n_joints
+        """Number of slot parameters (critical-point abscissae) in one layer.
 
-    @property
-    def n_layer_rows(self) -> int:
-        """Number of constraint rows of one slot layer (the last block per layer)."""
+        Each slot constrains one row, so this is also the row count of one layer's block.
+        """
         return sum(count for _, _, count in self.slot_counts) * self.n_joints
 
     @property

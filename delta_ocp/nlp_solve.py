@@ -173,12 +173,12 @@ def _run_start(
         layers = [*layers[dropped:], nlp.slot_values(_padded_coefficients(problem, times))]
         if warm_start:
             lam_g = np.asarray(solution["lam_g"], dtype=float).ravel()
-            fixed = nlp.n_constraints - nlp.n_slot_layers * nlp.n_layer_rows
+            fixed = nlp.n_constraints - nlp.n_slot_layers * nlp.n_slots
             lam_g = np.concatenate(
                 [
                     lam_g[:fixed],
-                    lam_g[fixed + dropped * nlp.n_layer_rows :],
-                    np.zeros(nlp.n_layer_rows),  # the new layer's rows start inactive
+                    lam_g[fixed + dropped * nlp.n_slots :],
+                    np.zeros(nlp.n_slots),  # the new layer's rows start inactive
                 ]
             )
             warm = {"lam_x0": solution["lam_x"], "lam_g0": lam_g}

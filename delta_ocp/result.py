@@ -14,7 +14,6 @@ class SolverStatus(enum.Enum):
     """How a solve ended. Feasibility is always judged by the exact checker."""
 
     SUCCESS = "success"  # certified feasible (max_violation <= tolerance)
-    MAX_ITERATIONS = "max_iterations"  # budget exhausted; best point may still be feasible
     INFEASIBLE = "infeasible"  # no certified-feasible point found
     SOLVER_ERROR = "solver_error"  # the solver failed (exception, IPOPT error status)
 
