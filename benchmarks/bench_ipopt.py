@@ -13,8 +13,9 @@ import warnings
 
 import numpy as np
 
-from delta_ocp.nlp import build_segment_time_nlp, solve_ipopt
 from delta_ocp.problem import paper_problem
+from delta_ocp.solvers.segment_nlp.build import build_segment_time_nlp
+from delta_ocp.solvers.segment_nlp.solve import solve_ipopt
 
 CASES = {
     "paper 10 rad/s, t in [0.05, 0.1]": {},

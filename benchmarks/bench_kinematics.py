@@ -14,9 +14,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _timing import machine, timeit
 
-from delta_ocp.kinematics import forward_kinematics, inverse_kinematics
-from delta_ocp.kinematics_symbolic import build_fk_function, build_ik_function
-from delta_ocp.path import PAPER_KEY_POINTS_MM
+from delta_ocp.robot.kinematics import forward_kinematics, inverse_kinematics
+from delta_ocp.robot.kinematics_symbolic import build_fk_function, build_ik_function
+from delta_ocp.tasks.gate_path import PAPER_KEY_POINTS_MM
 
 
 def workspace_points(rng, count: int) -> np.ndarray:

@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 import delta_ocp as dk
-from delta_ocp.swarm import solve_pso
+from delta_ocp.solvers.swarm import solve_pso
 
 INFEASIBLE_FITNESS = 1e6
 

@@ -14,9 +14,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _timing import machine, timeit
 
-from delta_ocp.peaks import exact_peaks, polynomial_abs_max
+from delta_ocp.check.peaks import exact_peaks
 from delta_ocp.problem import paper_problem
-from delta_ocp.spline_system import solve_coefficients
+from delta_ocp.trajectory.polynomial import polynomial_abs_max
+from delta_ocp.trajectory.spline_system import solve_coefficients
 
 
 def previous_exact_peaks(coefficients, times):

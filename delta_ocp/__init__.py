@@ -1,94 +1,90 @@
 """delta_ocp: time-optimal trajectory planning for 3-DOF Delta robots.
 
-Public API (radians and seconds inside, millimetres for positions):
+Radians and seconds inside, millimetres for positions. The package is laid out
+by concept:
 
-- geometry: :class:`DeltaGeometry`, :data:`PAPER_GEOMETRY`
-- kinematics: :func:`inverse_kinematics`, :func:`forward_kinematics`, :func:`jacobian`,
-  and their CasADi twins :func:`build_ik_function`, :func:`build_fk_function`
-- path: :func:`gate_path`, :data:`PAPER_KEY_POINTS_MM`
-- spline: :func:`fit_spline` -> :class:`JointSpline` (``.peaks()`` is the exact checker),
-  :func:`solve_coefficients` (batched), :func:`build_coefficient_function` (CasADi)
-- limits: :class:`KinematicLimits`, :func:`check_limits`, :func:`violation_ratios`
-- optimisation: :class:`SegmentTimeProblem`, :func:`solve` (by solver name) ->
-  :class:`OptimizationResult`
+- ``robot/``       geometry, numeric and CasADi kinematics
+- ``tasks/``       the gate path through the key points
+- ``trajectory/``  polynomial helpers, the piecewise-polynomial currency, the
+  spline families and their coefficient system (NumPy and CasADi)
+- ``check/``       limits, exact peaks, the one certificate, time scaling
+- ``solvers/``     the registry and every solver (swarms, the segment-time NLP)
+- ``problem.py``   the segment-time problem every solver takes
+- ``result.py``    the certified result every solver returns
+
+Names below are imported lazily on first use, so ``import delta_ocp`` stays cheap
+(no CasADi NLP is built or imported until a solver needs it).
 """
 
-import logging
+from __future__ import annotations
 
-from .errors import (
-    DegreeSequenceError,
-    DeltaOCPError,
-    JointLimitError,
-    SingularityError,
-    UnreachablePointError,
-)
-from .geometry import PAPER_GEOMETRY, DeltaGeometry
-from .kinematics import (
-    PAPER_BRANCH,
-    forward_kinematics,
-    inverse_kinematics,
-    jacobian,
-    joint_limit_violations,
-)
-from .kinematics_symbolic import build_fk_function, build_ik_function
-from .limits import KinematicLimits, LimitCheck, check_limits, violation_ratios
-from .nlp import certify_by_scaling, solve_ipopt
-from .path import PAPER_KEY_POINTS_MM, GatePath, gate_path
-from .peaks import SplinePeaks, exact_peaks
-from .problem import SegmentTimeProblem, SwarmEvaluation, paper_problem
-from .result import OptimizationResult, SolverStatus
-from .solvers import SOLVER_NAMES, solve
-from .spline import JointSpline, fit_spline
-from .spline_system import (
-    DEFAULT_DEGREES,
-    build_coefficient_function,
-    solve_coefficients,
-    spline_structure,
-)
-from .swarm import solve_pso
+import importlib
+import logging
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "DEFAULT_DEGREES",
-    "PAPER_BRANCH",
-    "PAPER_GEOMETRY",
-    "PAPER_KEY_POINTS_MM",
-    "SOLVER_NAMES",
-    "DegreeSequenceError",
-    "DeltaGeometry",
-    "DeltaOCPError",
-    "GatePath",
-    "JointLimitError",
-    "JointSpline",
-    "KinematicLimits",
-    "LimitCheck",
-    "OptimizationResult",
-    "SegmentTimeProblem",
-    "SingularityError",
-    "SolverStatus",
-    "SplinePeaks",
-    "SwarmEvaluation",
-    "UnreachablePointError",
-    "build_coefficient_function",
-    "build_fk_function",
-    "build_ik_function",
-    "certify_by_scaling",
-    "check_limits",
-    "exact_peaks",
-    "fit_spline",
-    "forward_kinematics",
-    "gate_path",
-    "inverse_kinematics",
-    "jacobian",
-    "joint_limit_violations",
-    "paper_problem",
-    "solve",
-    "solve_coefficients",
-    "solve_ipopt",
-    "solve_pso",
-    "spline_structure",
-    "violation_ratios",
-]
+#: Public name -> module that defines it.
+_EXPORTS = {
+    "DegreeSequenceError": "errors",
+    "DeltaOCPError": "errors",
+    "JointLimitError": "errors",
+    "SingularityError": "errors",
+    "UnreachablePointError": "errors",
+    "DeltaGeometry": "robot.geometry",
+    "PAPER_GEOMETRY": "robot.geometry",
+    "PAPER_BRANCH": "robot.kinematics",
+    "forward_kinematics": "robot.kinematics",
+    "inverse_kinematics": "robot.kinematics",
+    "jacobian": "robot.kinematics",
+    "joint_limit_violations": "robot.kinematics",
+    "build_fk_function": "robot.kinematics_symbolic",
+    "build_ik_function": "robot.kinematics_symbolic",
+    "GatePath": "tasks.gate_path",
+    "PAPER_KEY_POINTS_MM": "tasks.gate_path",
+    "gate_path": "tasks.gate_path",
+    "PiecewisePolynomial": "trajectory.piecewise",
+    "JointSpline": "trajectory.spline",
+    "fit_spline": "trajectory.spline",
+    "DEFAULT_DEGREES": "trajectory.spline_system",
+    "build_coefficient_function": "trajectory.spline_system",
+    "solve_coefficients": "trajectory.spline_system",
+    "spline_structure": "trajectory.spline_system",
+    "SplineFamily": "trajectory.family",
+    "spline_family": "trajectory.family",
+    "SplinePeaks": "check.peaks",
+    "exact_peaks": "check.peaks",
+    "KinematicLimits": "check.limits",
+    "LimitCheck": "check.limits",
+    "check_limits": "check.limits",
+    "violation_ratios": "check.limits",
+    "FEASIBILITY_TOLERANCE": "check.certificate",
+    "Certificate": "check.certificate",
+    "certify": "check.certificate",
+    "certify_by_scaling": "check.scaling",
+    "SegmentTimeProblem": "problem",
+    "SwarmEvaluation": "problem",
+    "paper_problem": "problem",
+    "OptimizationResult": "result",
+    "SolverStatus": "result",
+    "SOLVER_NAMES": "solvers.registry",
+    "register": "solvers.registry",
+    "solve": "solvers.registry",
+    "solver_spec": "solvers.registry",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'delta_ocp' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))

@@ -6,14 +6,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .check.certificate import Certificate, certify
+from .check.joint_range import joint_range_violation
+from .check.limits import KinematicLimits, LimitCheck, check_limits
+from .check.peaks import SplinePeaks, exact_peaks
 from .errors import DeltaOCPError
-from .geometry import PAPER_GEOMETRY, DeltaGeometry
-from .kinematics import inverse_kinematics
-from .limits import KinematicLimits, LimitCheck, check_limits
-from .path import PAPER_KEY_POINTS_MM
-from .peaks import SplinePeaks, exact_peaks
-from .spline import JointSpline, fit_spline, validate_segment_times
-from .spline_system import DEFAULT_DEGREES, solve_coefficients, spline_structure
+from .robot.geometry import PAPER_GEOMETRY, DeltaGeometry
+from .robot.kinematics import inverse_kinematics
+from .tasks.gate_path import PAPER_KEY_POINTS_MM
+from .trajectory.spline import JointSpline, fit_spline, validate_segment_times
+from .trajectory.spline_system import DEFAULT_DEGREES, solve_coefficients, spline_structure
 
 __all__ = ["SegmentTimeProblem", "SwarmEvaluation", "paper_problem"]
 
@@ -102,11 +104,22 @@ class SegmentTimeProblem:
         return fit_spline(self.knots_rad, segment_times_s, self.degrees)
 
     def evaluate(self, segment_times_s) -> SwarmEvaluation:
-        """Return total time and exact feasibility for a batch (B, n) of time vectors."""
+        """Return total time and exact feasibility for a batch (B, n) of time vectors.
+
+        ``check.max_violation`` covers the rate limits and the joint range over the
+        motion, so a swarm sees both; ``check.feasible`` is the in-loop rule
+        (max_violation <= 0). The verdict reported for an answer is :meth:`certify`'s.
+        """
         times = validate_segment_times(segment_times_s, self.n_segments)
         coefficients = solve_coefficients(times, self.knots_rad, self.degrees)
         peaks = exact_peaks(coefficients, times)
-        return SwarmEvaluation(times.sum(axis=1), check_limits(peaks, self.limits), peaks)
+        range_violation = joint_range_violation(coefficients, self.geometry.joint_limits_rad)
+        check = check_limits(peaks, self.limits, joint_range_violation=range_violation)
+        return SwarmEvaluation(times.sum(axis=1), check, peaks)
+
+    def certify(self, trajectory, segment_times_s=None) -> Certificate:
+        """Return the exact certificate of a motion (see :func:`delta_ocp.check.certify`)."""
+        return certify(self, trajectory, segment_times_s)
 
 
 def paper_problem(
@@ -115,7 +128,7 @@ def paper_problem(
     max_acceleration_rad_s2: float | None = None,
     time_bounds_s: tuple[float, float] = (0.05, 0.1),
 ) -> SegmentTimeProblem:
-    """Return the paper's 4-3-3-4 problem as read in the notes (10 rad/s, t_i in [0.05, 0.1] s)."""
+    """Return the paper's 4-3-3-4 problem as docs/paper.md reads it (10 rad/s, t_i in [0.05, 0.1] s)."""
     return SegmentTimeProblem(
         key_points_mm=np.array(PAPER_KEY_POINTS_MM),
         limits=KinematicLimits(max_velocity_rad_s, max_acceleration_rad_s2),

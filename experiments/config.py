@@ -50,7 +50,6 @@ tasks first, then limit sets, as written in the file.
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import inspect
 import math
 import numbers
@@ -63,8 +62,8 @@ import numpy as np
 
 from delta_ocp import DeltaGeometry, DeltaOCPError, KinematicLimits, inverse_kinematics
 from delta_ocp.problem import SegmentTimeProblem
-from delta_ocp.solvers import SOLVER_NAMES
-from delta_ocp.spline_system import spline_structure
+from delta_ocp.solvers.registry import SOLVER_NAMES
+from delta_ocp.trajectory.spline_system import spline_structure
 
 __all__ = [
     "Case",
@@ -509,9 +508,7 @@ def _pso_options(where, options: dict) -> dict:
 
 
 def _ipopt_options(where, options: dict) -> dict:
-    if importlib.util.find_spec("delta_ocp.nlp") is None:
-        raise ConfigError(f"{where}: the IPOPT solver is not available (no module delta_ocp.nlp)")
-    from delta_ocp.nlp import solve_ipopt
+    from delta_ocp.solvers.segment_nlp.solve import solve_ipopt
 
     parameters = inspect.signature(solve_ipopt).parameters
     allowed = {

@@ -29,7 +29,7 @@ import numpy as np
 
 from delta_ocp import forward_kinematics, jacobian
 from delta_ocp.problem import SegmentTimeProblem
-from delta_ocp.spline import JointSpline
+from delta_ocp.trajectory.spline import JointSpline
 
 from . import paper
 from .config import Case, ExperimentConfig

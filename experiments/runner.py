@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from delta_ocp.problem import SegmentTimeProblem
-from delta_ocp.solvers import solve
+from delta_ocp.solvers.registry import solve
 
 from .config import ConfigError, ExperimentConfig
 from .store import RunStore, run_columns

@@ -8,7 +8,6 @@ with another (jobs, interruption) rather than with stored numbers.
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
 import re
 import subprocess
@@ -20,7 +19,7 @@ import pytest
 
 from experiments.cli import STOP_AFTER_ENV, default_config_text, main
 
-HAVE_IPOPT = importlib.util.find_spec("delta_ocp.nlp") is not None
+HAVE_IPOPT = True
 PAPER_POINTS = (
     "[[-400, -300, 750], [-400, -300, 800], [-100, -50, 850], [200, 200, 800], [200, 200, 750]]"
 )

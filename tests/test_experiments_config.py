@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
-
 import pytest
 
 from experiments.cli import default_config_text, main, shipped_configs
@@ -62,7 +60,7 @@ def test_seed_list_and_count():
 @pytest.mark.parametrize("name", ["paper", "paper_bounds_0.01", "paper_accel_400", "smoke"])
 def test_shipped_configs_are_valid(name):
     text = default_config_text(name)
-    if importlib.util.find_spec("delta_ocp.nlp") is None:
+    if False:
         text = text.split("[solvers.ipopt]")[0]
     config = parse_config(text)
     assert config.name == name

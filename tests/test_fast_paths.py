@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from numpy.polynomial import Polynomial
 
+from delta_ocp.check.peaks import exact_peaks
 from delta_ocp.errors import DegreeSequenceError
-from delta_ocp.peaks import exact_peaks
-from delta_ocp.spline_system import solve_coefficients
+from delta_ocp.trajectory.spline_system import solve_coefficients
 
 SEQUENCES = [(4, 3, 3, 4), (4, 3, 4), (3, 5, 3), (5,)]
 

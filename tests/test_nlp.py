@@ -10,10 +10,11 @@ from scipy.optimize import minimize
 
 from delta_ocp import KinematicLimits, forward_kinematics
 from delta_ocp.errors import DeltaOCPError
-from delta_ocp.nlp import cached_segment_time_nlp, certify_by_scaling, solve_ipopt
 from delta_ocp.problem import SegmentTimeProblem, paper_problem
 from delta_ocp.result import SolverStatus
-from delta_ocp.spline_system import solve_coefficients
+from delta_ocp.solvers.segment_nlp.build import cached_segment_time_nlp
+from delta_ocp.solvers.segment_nlp.solve import certify_by_scaling, solve_ipopt
+from delta_ocp.trajectory.spline_system import solve_coefficients
 
 CERTIFIED = 1e-9  # exact max_violation accepted as feasible
 OPTIMALITY_S = 1e-6  # IPOPT's certified total may exceed an independent optimum by this

@@ -16,7 +16,7 @@ from delta_ocp import (
     inverse_kinematics,
     solve_coefficients,
 )
-from delta_ocp.peaks import polynomial_abs_max
+from delta_ocp.trajectory.polynomial import polynomial_abs_max
 
 SEQUENCES = [(4, 3, 3, 4), (4, 3, 4), (3, 5, 3)]
 DENSE = 100_000  # samples per segment

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 import delta_ocp as dk
-from delta_ocp.nlp import solve_ipopt
-from delta_ocp.swarm import solve_pso
+from delta_ocp.solvers.segment_nlp.solve import solve_ipopt
+from delta_ocp.solvers.swarm import solve_pso
 
 CERTIFICATE_TOLERANCE = 1e-9
 SMALL_SWARM = {"n_particles": 20, "n_iterations": 120}

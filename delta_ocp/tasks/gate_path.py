@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import DeltaOCPError
+from ..errors import DeltaOCPError
 
 __all__ = ["PAPER_KEY_POINTS_MM", "GatePath", "gate_path"]
 

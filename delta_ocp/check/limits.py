@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import DeltaOCPError
+from ..errors import DeltaOCPError
 from .peaks import SplinePeaks
 
 __all__ = ["KinematicLimits", "LimitCheck", "check_limits", "violation_ratios"]
@@ -67,8 +67,11 @@ class LimitCheck:
     velocity_ratio, acceleration_ratio, jerk_ratio : ndarray (B,)
         max over segments and joints of peak / limit (NaN where not limited).
     max_violation : ndarray (B,)
-        max over the limited orders of ratio - 1; <= 0 means feasible.
+        max over the limited orders of ratio - 1 (and the joint range violation when
+        given); <= 0 means feasible.
     feasible : ndarray of bool (B,)
+    joint_range_violation : ndarray (B,) or None
+        Excess of the joint angles over the range / range width, when checked.
     """
 
     velocity_ratio: np.ndarray
@@ -76,6 +79,7 @@ class LimitCheck:
     jerk_ratio: np.ndarray
     max_violation: np.ndarray
     feasible: np.ndarray
+    joint_range_violation: np.ndarray | None = None
 
 
 def violation_ratios(peaks: SplinePeaks, limits: KinematicLimits) -> dict[int, np.ndarray]:
@@ -84,7 +88,11 @@ def violation_ratios(peaks: SplinePeaks, limits: KinematicLimits) -> dict[int, n
 
 
 def check_limits(
-    peaks: SplinePeaks, limits: KinematicLimits, *, tolerance: float = 0.0
+    peaks: SplinePeaks,
+    limits: KinematicLimits,
+    *,
+    tolerance: float = 0.0,
+    joint_range_violation: np.ndarray | None = None,
 ) -> LimitCheck:
     """Return the exact feasibility of each spline in the batch (peaks of shape (B, n, J)).
 
@@ -104,4 +112,13 @@ def check_limits(
             else np.full(batch, np.nan)
         )
     max_violation = np.max(np.stack([ratios[k] for k in limits.active_orders]), axis=0) - 1.0
-    return LimitCheck(ratios[1], ratios[2], ratios[3], max_violation, max_violation <= tolerance)
+    if joint_range_violation is not None:
+        max_violation = np.maximum(max_violation, joint_range_violation)
+    return LimitCheck(
+        ratios[1],
+        ratios[2],
+        ratios[3],
+        max_violation,
+        max_violation <= tolerance,
+        joint_range_violation,
+    )

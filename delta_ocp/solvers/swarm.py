@@ -9,8 +9,8 @@ import numpy as np
 
 import pso
 
-from .problem import SegmentTimeProblem
-from .result import OptimizationResult, SolverStatus
+from ..problem import SegmentTimeProblem
+from ..result import OptimizationResult, SolverStatus
 
 __all__ = ["PSO_SOLVERS", "solve_pso", "swarm_objective"]
 

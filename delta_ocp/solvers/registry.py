@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from .problem import SegmentTimeProblem
-from .result import OptimizationResult
+from ..problem import SegmentTimeProblem
+from ..result import OptimizationResult
 from .swarm import PSO_SOLVERS, solve_pso
 
 __all__ = ["SOLVER_NAMES", "solve"]
@@ -26,7 +26,7 @@ def solve(
     if solver in PSO_SOLVERS:
         return solve_pso(problem, variant=PSO_SOLVERS[solver], seed=seed, options=options)
     if solver == "ipopt":
-        from .nlp import solve_ipopt  # CasADi NLP build is deferred until asked for
+        from .segment_nlp.solve import solve_ipopt  # CasADi NLP build is deferred until asked for
 
         return solve_ipopt(problem, seed=seed, **(options or {}))
     raise ValueError(f"solver must be one of {', '.join(SOLVER_NAMES)}, got {solver!r}")

@@ -6,7 +6,7 @@ import math
 import numbers
 from dataclasses import dataclass
 
-from .errors import DeltaOCPError
+from ..errors import DeltaOCPError
 
 __all__ = ["PAPER_GEOMETRY", "DeltaGeometry"]
 

@@ -22,23 +22,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import DeltaOCPError
-from .nlp_build import (
+from ...check.scaling import certify_by_scaling
+from ...errors import DeltaOCPError
+from ...problem import SegmentTimeProblem
+from ...result import OptimizationResult, SolverStatus
+from ...trajectory.spline_system import solve_coefficients, spline_structure
+from .build import (
     DEFAULT_GRID_INTERVALS,
     DEFAULT_SLOT_LAYERS,
     SegmentTimeNLP,
     cached_segment_time_nlp,
 )
-from .problem import SegmentTimeProblem
-from .result import OptimizationResult, SolverStatus
-from .spline_system import solve_coefficients, spline_structure
 
 __all__ = ["StartOutcome", "certify_by_scaling", "solve_ipopt"]
 
 logger = logging.getLogger(__name__)
-
-#: Relative margin added to the scaling factor so rounding cannot leave a 1e-16 excess.
-SCALE_MARGIN = 1e-12
 
 
 @dataclass(frozen=True)
@@ -79,42 +77,6 @@ def _stacked_coefficients(problem: SegmentTimeProblem, times: np.ndarray) -> np.
     return np.concatenate(
         [padded[k, : d + 1] for k, d in enumerate(structure.degrees)], axis=0
     )  # (N, J)
-
-
-def certify_by_scaling(
-    problem: SegmentTimeProblem, times_s, *, tolerance: float = 1e-9
-) -> tuple[np.ndarray, float, bool]:
-    """Return (times (n,), lambda, certified) after the exact uniform time scaling.
-
-    When ``certified`` the returned times pass ``problem.evaluate`` with max_violation <=
-    tolerance and lie inside the time bounds; otherwise they are the input times (lambda
-    is still the factor that would have been needed).
-    """
-    times = np.asarray(times_s, dtype=float)
-    lower, upper = problem.time_bounds_s
-    check = problem.evaluate(times[None, :]).check
-    if check.max_violation[0] <= 0.0:
-        return times, 1.0, bool(np.all((times >= lower) & (times <= upper)))
-    ratios = [check.velocity_ratio[0], check.acceleration_ratio[0], check.jerk_ratio[0]]
-    scale = max(
-        [1.0]
-        + [
-            ratio ** (1.0 / order)
-            for order, ratio in zip((1, 2, 3), ratios, strict=True)
-            if np.isfinite(ratio)
-        ]
-    ) * (1.0 + SCALE_MARGIN)
-    candidates = [times * scale]
-    if np.any(times * scale > upper):
-        # Clipping breaks the exact scaling argument, so it is only accepted if the
-        # exact checker passes it.
-        candidates.append(np.clip(times * scale, lower, upper))
-    for candidate in candidates:
-        inside = bool(np.all((candidate >= lower) & (candidate <= upper)))
-        violation = problem.evaluate(candidate[None, :]).check.max_violation[0]
-        if inside and violation <= tolerance:
-            return candidate, float(scale), True
-    return times, float(scale), False
 
 
 def _run_start(

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .errors import DeltaOCPError
+from ..errors import DeltaOCPError
 from .geometry import PAPER_GEOMETRY, DeltaGeometry
 from .kinematics import PAPER_BRANCH, arm_frame_coefficients
 

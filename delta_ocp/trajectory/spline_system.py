@@ -37,7 +37,8 @@ from functools import cached_property, lru_cache
 import casadi as ca
 import numpy as np
 
-from .errors import DegreeSequenceError
+from ..errors import DegreeSequenceError
+from .polynomial import derivative_row
 
 __all__ = [
     "DEFAULT_DEGREES",
@@ -117,15 +118,6 @@ class SplineStructure:
         return _condensed_plan(self.degrees)
 
 
-def _deriv_row(degree: int, order: int, s: float) -> np.ndarray:
-    """Row of d^order/ds^order of [1, s, ..., s^degree] at s (0 or 1)."""
-    row = np.zeros(degree + 1)
-    for m in range(order, degree + 1):
-        falling = np.prod(np.arange(m, m - order, -1)) if order else 1.0
-        row[m] = falling * s ** (m - order)
-    return row
-
-
 def _check_degrees(degrees) -> tuple[int, ...]:
     try:
         degrees = tuple(int(d) for d in degrees)
@@ -173,26 +165,26 @@ def spline_structure(degrees=DEFAULT_DEGREES) -> SplineStructure:
 
     first, last = 0, n - 1
     for order in (0, 1, 2):  # start: position, zero velocity, zero acceleration
-        put(a0, first, _deriv_row(degrees[first], order, 0.0))
+        put(a0, first, derivative_row(degrees[first], order, 0.0))
         select[row, 0] = 1.0 if order == 0 else 0.0
         row += 1
     for knot in range(1, n):  # interior knot between segments knot-1 and knot
         left, right = knot - 1, knot
-        put(a0, left, _deriv_row(degrees[left], 0, 1.0))
+        put(a0, left, derivative_row(degrees[left], 0, 1.0))
         select[row, knot] = 1.0
         row += 1
-        put(a0, right, _deriv_row(degrees[right], 0, 0.0))
+        put(a0, right, derivative_row(degrees[right], 0, 0.0))
         select[row, knot] = 1.0
         row += 1
         # t_left * (q_left'(1)/t_left - q_right'(0)/t_right) = 0
-        put(a0, left, _deriv_row(degrees[left], 1, 1.0))
-        put(a1[knot - 1], right, -_deriv_row(degrees[right], 1, 0.0))
+        put(a0, left, derivative_row(degrees[left], 1, 1.0))
+        put(a1[knot - 1], right, -derivative_row(degrees[right], 1, 0.0))
         row += 1
-        put(a0, left, _deriv_row(degrees[left], 2, 1.0))
-        put(a2[knot - 1], right, -_deriv_row(degrees[right], 2, 0.0))
+        put(a0, left, derivative_row(degrees[left], 2, 1.0))
+        put(a2[knot - 1], right, -derivative_row(degrees[right], 2, 0.0))
         row += 1
     for order in (0, 1, 2):  # end: position, zero velocity, zero acceleration
-        put(a0, last, _deriv_row(degrees[last], order, 1.0))
+        put(a0, last, derivative_row(degrees[last], order, 1.0))
         select[row, n] = 1.0 if order == 0 else 0.0
         row += 1
     assert row == size

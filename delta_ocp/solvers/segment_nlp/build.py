@@ -32,8 +32,8 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from .peaks import companion_roots, derivative
-from .spline_system import spline_structure
+from ...trajectory.polynomial import companion_roots, derivative, falling_factorial
+from ...trajectory.spline_system import spline_structure
 
 __all__ = [
     "DEFAULT_GRID_INTERVALS",
@@ -176,34 +176,18 @@ class SegmentTimeNLP:
             degree = self.degrees[segment]
             powers_last = coefficients[segment, : degree + 1].T  # (J, degree + 1)
             slope = derivative(powers_last, order + 1)  # (J, count + 1)
-            roots = _polynomial_roots(slope)  # (J, count)
+            roots = companion_roots(slope)  # (J, count)
             real = np.real(roots)
             inside = (real > 0.0) & (real < 1.0) & np.isfinite(real)
             values.append(np.where(inside, real, neutral).ravel())
         return np.concatenate(values) if values else np.zeros(0)
 
 
-def _polynomial_roots(coeffs: np.ndarray) -> np.ndarray:
-    """Return all complex roots, shape (J, d), of polynomials (J, d + 1), powers last.
-
-    A (near-)vanishing leading coefficient makes one root huge; it is mapped to NaN.
-    """
-    lead = coeffs[..., -1]
-    scale = np.max(np.abs(coeffs), axis=-1)
-    degenerate = np.abs(lead) <= 1e-14 * np.where(scale > 0.0, scale, 1.0)
-    roots = companion_roots(coeffs, np.where(degenerate, 1.0, lead))
-    return np.where(degenerate[..., None], np.nan, roots)
-
-
-def _falling(m: int, r: int) -> float:
-    return float(np.prod(np.arange(m, m - r, -1))) if r else 1.0
-
-
 def _derivative_at(coeffs, order: int, s):
     """CasADi expression of p^(order)(s) for the symbolic coefficient column ``coeffs``."""
     total = 0
     for m in range(order, coeffs.shape[0]):
-        total = total + _falling(m, order) * coeffs[m] * s ** (m - order)
+        total = total + falling_factorial(m, order) * coeffs[m] * s ** (m - order)
     return total
 
 

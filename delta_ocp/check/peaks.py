@@ -20,11 +20,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
-from math import perm
 
 import numpy as np
 
-__all__ = ["SplinePeaks", "exact_peaks", "polynomial_abs_max"]
+from ..trajectory.polynomial import companion_candidates, derivative_matrix
+
+__all__ = ["SplinePeaks", "exact_peaks"]
 
 #: Derivative orders reported: 1 velocity, 2 acceleration, 3 jerk.
 ORDERS = (1, 2, 3)
@@ -53,102 +54,6 @@ class SplinePeaks:
     def squeeze(self) -> SplinePeaks:
         """Return the peaks of a batch of one without its batch axis."""
         return SplinePeaks(self.velocity_rad_s[0], self.acceleration_rad_s2[0], self.jerk_rad_s3[0])
-
-
-def derivative(coeffs: np.ndarray, order: int = 1) -> np.ndarray:
-    """Return the coefficients of d^order p/ds^order, shape (..., D+1-order), powers last."""
-    degree = coeffs.shape[-1] - 1
-    if order > degree:
-        return np.zeros(coeffs.shape[:-1] + (1,))
-    powers = np.arange(order, degree + 1)
-    falling = np.ones(len(powers))
-    for k in range(order):
-        falling *= powers - k
-    return coeffs[..., order:] * falling
-
-
-def horner(coeffs: np.ndarray, s: np.ndarray) -> np.ndarray:
-    """Return p(s) for coeffs (..., D+1) (powers last) at points s (..., K) -> (..., K)."""
-    value = coeffs[..., -1:] * np.ones_like(s)
-    for m in range(coeffs.shape[-1] - 2, -1, -1):
-        value = value * s + coeffs[..., m : m + 1]
-    return value
-
-
-def critical_points(coeffs: np.ndarray) -> np.ndarray:
-    """Return candidate s in [0, 1], shape (..., K), containing every real root in [0, 1].
-
-    ``coeffs`` (..., D+1), powers last; a vanishing leading coefficient is allowed.
-    The end points 0 and 1 are always among the candidates.
-    """
-    degree = coeffs.shape[-1] - 1
-    shape = coeffs.shape[:-1]
-    parts = [np.zeros(shape + (1,)), np.ones(shape + (1,))]
-    if degree == 1:
-        parts.append(_safe_divide(-coeffs[..., :1], coeffs[..., 1:2]))
-    elif degree == 2:
-        parts.append(_quadratic_candidates(coeffs[..., 0], coeffs[..., 1], coeffs[..., 2]))
-    elif degree >= 3:
-        parts.append(_companion_candidates(coeffs))
-    return np.clip(np.concatenate(parts, axis=-1), 0.0, 1.0)
-
-
-def _safe_divide(numerator: np.ndarray, denominator: np.ndarray) -> np.ndarray:
-    # Dividing by inf where the denominator vanishes yields 0: an end point, a harmless candidate.
-    return numerator / np.where(denominator != 0.0, denominator, np.inf)
-
-
-def _quadratic_candidates(c0, c1, c2) -> np.ndarray:
-    """Real roots of c2 s^2 + c1 s + c0 (stable form), the vertex, and the root if c2 = 0."""
-    sqrt_disc = np.sqrt(np.maximum(c1 * c1 - 4.0 * c2 * c0, 0.0))
-    q = -0.5 * (c1 + np.copysign(sqrt_disc, c1))
-    return np.stack(
-        [
-            _safe_divide(q, c2),
-            _safe_divide(c0, q),
-            _safe_divide(-c1, 2.0 * c2),
-            _safe_divide(-c0, c1),
-        ],
-        axis=-1,
-    )
-
-
-def companion_roots(coeffs: np.ndarray, lead: np.ndarray) -> np.ndarray:
-    """Return the complex roots (..., D) of polynomials (..., D + 1), powers last.
-
-    ``lead`` (...) stands in for the leading coefficient (callers pass a non-zero
-    substitute where theirs vanishes).
-    """
-    degree = coeffs.shape[-1] - 1
-    companion = np.zeros((*coeffs.shape[:-1], degree, degree))
-    companion[..., 1:, :-1] = np.eye(degree - 1)
-    companion[..., :, -1] = -coeffs[..., :-1] / lead[..., None]
-    return np.linalg.eigvals(companion)
-
-
-def _companion_candidates(coeffs: np.ndarray, newton_steps: int = 3) -> np.ndarray:
-    """Real parts of all roots (companion matrix, Newton-polished) and the lower-degree roots."""
-    lead = coeffs[..., -1]
-    scale = np.max(np.abs(coeffs), axis=-1)
-    # A vanishing leading coefficient is replaced by a tiny one: the spurious root it
-    # creates is huge (clipped away), the others stay and are polished below; the
-    # roots of the truncated polynomial are added too, exact when the lead is 0.
-    tiny = np.where(scale > 0.0, scale, 1.0) * 1e-14
-    safe_lead = np.where(np.abs(lead) > tiny, lead, tiny)
-    roots = np.clip(np.real(companion_roots(coeffs, safe_lead)), -1.0, 2.0)
-    slope = derivative(coeffs)
-    for _ in range(newton_steps):
-        step = _safe_divide(horner(coeffs, roots), horner(slope, roots))
-        roots = np.clip(roots - step, -1.0, 2.0)
-    return np.concatenate([roots, critical_points(coeffs[..., :-1])], axis=-1)
-
-
-def polynomial_abs_max(coeffs: np.ndarray) -> np.ndarray:
-    """Return max over s in [0, 1] of |p(s)|, coeffs (..., D+1) powers last -> (...)."""
-    if coeffs.shape[-1] == 1:
-        return np.abs(coeffs[..., 0])
-    candidates = critical_points(derivative(coeffs))
-    return np.max(np.abs(horner(coeffs, candidates)), axis=-1)
 
 
 def exact_peaks(coefficients: np.ndarray, segment_times_s) -> SplinePeaks:
@@ -206,20 +111,12 @@ class _PeakPlan:
     orders: np.ndarray
 
 
-def _derivative_matrix(degree: int, order: int) -> np.ndarray:
-    """Return F (D + 1 - order, D + 1): F @ c are the coefficients of d^order p / ds^order."""
-    matrix = np.zeros((max(degree + 1 - order, 0), degree + 1))
-    for m in range(order, degree + 1):
-        matrix[m - order, m] = perm(m, order)
-    return matrix
-
-
 @lru_cache(maxsize=16)
 def _peak_plan(degree: int) -> _PeakPlan:
     count = len(ORDERS)
     ends = np.zeros((2 * count, degree + 1))
     for index, order in enumerate(ORDERS):
-        rows = _derivative_matrix(degree, order)
+        rows = derivative_matrix(degree, order)
         if rows.size:  # else p^(r) = 0 and both end rows stay 0
             ends[index] = rows[0]  # p^(r)(0)
             ends[count + index] = rows.sum(axis=0)  # p^(r)(1)
@@ -229,8 +126,8 @@ def _peak_plan(degree: int) -> _PeakPlan:
         root_degree = degree - order - 1  # degree of p^(r+1)
         if root_degree < 1:
             continue  # p^(r) is a line or a constant: its extremes are at the end points
-        values = _derivative_matrix(degree, order)
-        slope = _derivative_matrix(degree, order + 1)
+        values = derivative_matrix(degree, order)
+        slope = derivative_matrix(degree, order + 1)
         if root_degree == 1:
             slope = slope * np.array([[-1.0], [1.0]])
         elif root_degree == 2:
@@ -264,7 +161,7 @@ def _interior_peak(plan: _PeakPlan, rows: np.ndarray, order: int) -> np.ndarray 
         np.divide(q, minus_a2, out=candidates[0])
         np.divide(minus_a0, q, out=candidates[1])
     else:
-        candidates = np.ascontiguousarray(_companion_candidates(root.T).T)
+        candidates = np.ascontiguousarray(companion_candidates(root.T).T)
     np.fmax(candidates, 0.0, out=candidates)
     np.fmin(candidates, 1.0, out=candidates)
     values = _horner_rows(rows[plan.value_rows[order]], candidates)

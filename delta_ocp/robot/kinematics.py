@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import DeltaOCPError, JointLimitError, SingularityError, UnreachablePointError
+from ..errors import DeltaOCPError, JointLimitError, SingularityError, UnreachablePointError
 from .geometry import PAPER_GEOMETRY, DeltaGeometry
 
 __all__ = [

@@ -1,0 +1,1 @@
+"""The exact checker: limits, peaks, joint range, the one certificate, time scaling."""

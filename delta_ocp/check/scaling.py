@@ -1,0 +1,61 @@
+"""The exact time-scaling argument: slowing a motion down by lambda divides derivative r by lambda^r.
+
+Scaling every duration by lambda >= 1 leaves the normalised coefficients and the
+path unchanged, so with lambda = max(1, v-ratio, sqrt(a-ratio), cbrt(j-ratio)) the
+slowed motion meets every rate limit exactly. The joint range and the key points
+are properties of the path, not of the timing: scaling cannot repair them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["SCALE_MARGIN", "certify_by_scaling", "scaling_factor"]
+
+#: Relative margin added to the scaling factor so rounding cannot leave a 1e-16 excess.
+SCALE_MARGIN = 1e-12
+
+
+def scaling_factor(velocity_ratio, acceleration_ratio, jerk_ratio) -> float:
+    """Return the smallest lambda >= 1 (plus the rounding margin) that makes the rates feasible.
+
+    Ratios are peak / limit (NaN where not limited). Returns 1 when no rate exceeds.
+    """
+    factors = [1.0]
+    for order, ratio in zip(
+        (1, 2, 3), (velocity_ratio, acceleration_ratio, jerk_ratio), strict=True
+    ):
+        if np.isfinite(ratio) and ratio > 1.0:
+            factors.append(float(ratio) ** (1.0 / order))
+    scale = max(factors)
+    return 1.0 if scale == 1.0 else scale * (1.0 + SCALE_MARGIN)
+
+
+def certify_by_scaling(
+    problem, times_s, *, tolerance: float = 1e-9
+) -> tuple[np.ndarray, float, bool]:
+    """Return (times (n,), lambda, certified) after the exact uniform time scaling.
+
+    When ``certified`` the returned times pass ``problem.evaluate`` with max_violation <=
+    tolerance and lie inside the time bounds; otherwise they are the input times (lambda
+    is still the factor that would have been needed).
+    """
+    times = np.asarray(times_s, dtype=float)
+    lower, upper = problem.time_bounds_s
+    check = problem.evaluate(times[None, :]).check
+    if check.max_violation[0] <= 0.0:
+        return times, 1.0, bool(np.all((times >= lower) & (times <= upper)))
+    scale = scaling_factor(
+        check.velocity_ratio[0], check.acceleration_ratio[0], check.jerk_ratio[0]
+    )
+    candidates = [times * scale]
+    if np.any(times * scale > upper):
+        # Clipping breaks the exact scaling argument, so it is only accepted if the
+        # exact checker passes it.
+        candidates.append(np.clip(times * scale, lower, upper))
+    for candidate in candidates:
+        inside = bool(np.all((candidate >= lower) & (candidate <= upper)))
+        violation = problem.evaluate(candidate[None, :]).check.max_violation[0]
+        if inside and violation <= tolerance:
+            return candidate, float(scale), True
+    return times, float(scale), False

@@ -1,0 +1,1 @@
+"""The robot model: Delta geometry and its numeric and CasADi kinematics."""

@@ -1,0 +1,1 @@
+"""Solvers: the registry and every solver module."""

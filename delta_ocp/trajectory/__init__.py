@@ -1,0 +1,1 @@
+"""Trajectory maths: polynomial helpers, the piecewise-polynomial currency, spline families."""
