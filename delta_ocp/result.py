@@ -1,4 +1,9 @@
-"""The one result record every optimiser returns (SciPy's OptimizeResult names)."""
+"""The records a solve produces: the solver's raw answer and the certified result.
+
+A solver returns a :class:`RawSolution` (its motion and its own bookkeeping); the
+registry certifies the motion and builds the :class:`OptimizationResult` (SciPy's
+``OptimizeResult`` names) whose verdict is the certificate's, never the solver's.
+"""
 
 from __future__ import annotations
 
@@ -7,37 +12,79 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["OptimizationResult", "SolverStatus"]
+__all__ = ["OptimizationResult", "RawSolution", "SolverStatus"]
 
 
 class SolverStatus(enum.Enum):
-    """How a solve ended. Feasibility is always judged by the exact checker."""
+    """How a solve ended. Feasibility is always judged by the exact certificate."""
 
-    SUCCESS = "success"  # certified feasible (max_violation <= tolerance)
-    INFEASIBLE = "infeasible"  # no certified-feasible point found
-    SOLVER_ERROR = "solver_error"  # the solver failed (exception, IPOPT error status)
+    SUCCESS = "success"  # certified feasible
+    INFEASIBLE = "infeasible"  # the motion returned is not certified feasible
+    SOLVER_ERROR = "solver_error"  # the solver failed (exception, no motion)
+
+    def __str__(self) -> str:
+        return self.name
+
+
+@dataclass(frozen=True)
+class RawSolution:
+    """What a solver returns: its motion and its own records, no verdict.
+
+    Attributes
+    ----------
+    trajectory : PiecewisePolynomial or None
+        The motion (None when the solver produced none).
+    x : ndarray
+        The solver's decision vector (the segment times for segment-time solvers).
+    segment_times_s : ndarray (n,) or None
+        For segment-time solvers, the times checked against the problem's bounds.
+    nit, nfev : int
+        Iterations and objective evaluations (time vectors evaluated).
+    message : str
+    history : dict[str, ndarray]
+    info : dict
+    failed : bool
+        The solver itself failed (exception, IPOPT error): status SOLVER_ERROR.
+    """
+
+    trajectory: object | None
+    x: np.ndarray
+    segment_times_s: np.ndarray | None = None
+    nit: int = 0
+    nfev: int = 0
+    message: str = ""
+    history: dict = field(default_factory=dict)
+    info: dict = field(default_factory=dict)
+    failed: bool = False
+
+    @classmethod
+    def failure(cls, message: str, **records) -> RawSolution:
+        """Return the raw answer of a solver that produced no motion."""
+        return cls(trajectory=None, x=np.array([np.nan]), message=message, failed=True, **records)
 
 
 @dataclass(frozen=True)
 class OptimizationResult:
-    """Result of one solve of a :class:`~delta_ocp.problem.SegmentTimeProblem`.
+    """Certified result of one solve of a :class:`~delta_ocp.problem.SegmentTimeProblem`.
 
     Attributes
     ----------
-    x : ndarray (n,)          segment times, s
-    fun : float               total time, s
-    success : bool            certified feasible by the exact checker
+    x : ndarray (n,)          the solver's decision vector (segment times, s)
+    fun : float               total motion time, s
+    success : bool            certified feasible by the exact certificate
     status : SolverStatus
     message : str
     nit : int                 iterations (PSO iterations, or IPOPT iterations summed)
     nfev : int                objective evaluations (time vectors evaluated)
     wall_time_s : float
-    solver : str              e.g. "improved_pso", "standard_pso", "ipopt"
+    solver : str              the registry name, e.g. "improved_pso", "ipopt"
     seed : int | None
     velocity_ratio, acceleration_ratio, jerk_ratio : float   max peak / limit (NaN if unlimited)
-    max_violation : float     max ratio - 1 over limited orders; <= 0 feasible
+    max_violation : float     the certificate's: max over the limits (rates, joint range)
     history : dict[str, ndarray]   convergence history (solver-specific keys)
-    info : dict                solver-specific extras (IPOPT return status, starts...)
+    info : dict               solver-specific extras (IPOPT return status, starts...)
+    certificate : Certificate or None   the full exact verdict (None: no motion)
+    trajectory : PiecewisePolynomial or None   the motion certified
     """
 
     x: np.ndarray
@@ -56,3 +103,5 @@ class OptimizationResult:
     max_violation: float
     history: dict[str, np.ndarray] = field(default_factory=dict)
     info: dict = field(default_factory=dict)
+    certificate: object | None = field(default=None, repr=False)
+    trajectory: object | None = field(default=None, repr=False)

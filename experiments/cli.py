@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from delta_ocp import DeltaOCPError, inverse_kinematics
+from delta_ocp.check.certificate import FEASIBILITY_TOLERANCE
 
 from .config import ConfigError, ExperimentConfig, load_config, parse_config
 
@@ -242,7 +243,7 @@ def _command_check(args) -> int:
 
 def _check_text(case, problem, times) -> str:
     evaluation = problem.evaluate(times[None])
-    peaks, check = evaluation.peaks, evaluation.check
+    peaks, check = evaluation.peaks, evaluation.check  # per segment; the verdict is certify's
     limits = problem.limits
     low, high = problem.time_bounds_s
     lines = [
@@ -275,25 +276,30 @@ def _check_text(case, problem, times) -> str:
             f"  max |{name}| {values[k, j]:.6f} {unit} (segment {k + 1}, joint {j + 1}); "
             f"{limit_text}"
         )
-    low_rad, high_rad = problem.spline(times).angle_range()
-    range_low, range_high = np.degrees(problem.geometry.joint_limits_rad)
-    inside = bool(
-        np.all(np.degrees(low_rad) >= range_low) and np.all(np.degrees(high_rad) <= range_high)
-    )
+    certificate = problem.certify(problem.spline(times), times)
+    lines.append(_joint_range_line(problem, certificate))
+    violation = certificate.max_violation
+    verdict = "feasible" if certificate.feasible else "INFEASIBLE"
     lines.append(
-        "  joint angles over the motion (deg): "
-        + ", ".join(
-            f"joint {j + 1} [{lo:.3f}, {hi:.3f}]"
-            for j, (lo, hi) in enumerate(
-                zip(np.degrees(low_rad), np.degrees(high_rad), strict=True)
-            )
-        )
-        + f"; joint range [{range_low:g}, {range_high:g}]: {'inside' if inside else 'OUTSIDE'}"
+        f"  max_violation = {violation:.6g} ({100 * violation:.4f} %), task conditions "
+        f"{certificate.task_violation:.3g}: {verdict} (certificate tolerance "
+        f"{FEASIBILITY_TOLERANCE:g})"
     )
-    violation = float(check.max_violation[0])
-    verdict = "feasible" if check.feasible[0] else "INFEASIBLE"
-    lines.append(f"  max_violation = {violation:.6g} ({100 * violation:.4f} %): {verdict}")
     return "\n".join(lines)
+
+
+def _joint_range_line(problem, certificate) -> str:
+    low, high = np.degrees(certificate.min_angle_rad), np.degrees(certificate.max_angle_rad)
+    range_low, range_high = np.degrees(problem.geometry.joint_limits_rad)
+    inside = certificate.joint_range_violation <= 0.0
+    joints = ", ".join(
+        f"joint {j + 1} [{lo:.3f}, {hi:.3f}]"
+        for j, (lo, hi) in enumerate(zip(low, high, strict=True))
+    )
+    return (
+        f"  joint angles over the motion (deg): {joints}; joint range "
+        f"[{range_low:g}, {range_high:g}]: {'inside' if inside else 'OUTSIDE'}"
+    )
 
 
 def _configure_logging(verbosity: int) -> None:

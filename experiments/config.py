@@ -33,14 +33,18 @@ Schema (units in the names; every key not listed here is an error)::
     # velocity_clamp_fraction, bound_handling, constraint_handling, infeasible_fitness, ...)
 
     [solvers.standard_pso]               # same keys as improved_pso
-    [solvers.ipopt]                      # seeds, plus keyword options of delta_ocp.nlp.solve_ipopt
+    [solvers.ipopt]                      # seeds + IPOPTOptions (solvers/ipopt.py)
 
     [solvers.improved_pso_graded]        # a labelled variant: any other name plus
-    solver = "improved_pso"              # the solver it configures (required for such names)
+    solver = "improved_pso"              # the registry solver it configures (required)
+    label = "improved PSO, graded"       # optional display label (tables, plots)
     constraint_handling = "graded"
 
-Rows are ordered by solver: the package's solvers first (improved_pso, standard_pso,
-ipopt), then labelled variants in the order of the solver they configure, then by label.
+Each solver table is validated by constructing that solver's ``Options`` dataclass
+(the registry's ``SolverSpec.options``): unknown keys name the solver and the key,
+bad values name the key and the value. Rows are ordered by solver: the registry's
+solvers first (improved_pso, standard_pso, ipopt, ...), then labelled variants in
+the order of the solver they configure, then by label.
 
 Every task × limit-set combination is a *case* with the stable id
 ``"<task name>-<limits name>"`` (e.g. ``"task0-limits1"``); cases are ordered
@@ -50,7 +54,6 @@ tasks first, then limit sets, as written in the file.
 from __future__ import annotations
 
 import dataclasses
-import inspect
 import math
 import numbers
 import re
@@ -62,7 +65,7 @@ import numpy as np
 
 from delta_ocp import DeltaGeometry, DeltaOCPError, KinematicLimits, inverse_kinematics
 from delta_ocp.problem import SegmentTimeProblem
-from delta_ocp.solvers.registry import SOLVER_NAMES
+from delta_ocp.solvers.registry import registered_names, solver_spec
 from delta_ocp.trajectory.spline_system import spline_structure
 
 __all__ = [
@@ -77,13 +80,10 @@ __all__ = [
     "parse_config",
 ]
 
-PSO_SOLVERS = ("improved_pso", "standard_pso")
 DEFAULT_SEEDS = 30
 DEFAULT_TIME_BOUNDS_S = (0.05, 0.1)
 DEFAULT_DEGREES = (4, 3, 3, 4)
 _NAME_PATTERN = re.compile(r"^[A-Za-z0-9_.]+$")
-# Config names for PSOOptions fields the config spells differently.
-_PSO_RENAMED = {"particles": "n_particles", "iterations": "n_iterations"}
 
 
 class ConfigError(ValueError):
@@ -144,25 +144,24 @@ class LimitsConfig:
 
 @dataclass(frozen=True)
 class SolverConfig:
-    """One solver: its label, seeds and its own options as sorted (key, value) pairs.
+    """One configured solver: its row label, the registry solver it runs, seeds and options.
 
-    ``name`` is the label in runs.csv; ``kind`` the solver it runs (one of SOLVER_NAMES),
-    equal to ``name`` unless the config labels a variant.
+    ``name`` is the label in runs.csv (the ``[solvers.<name>]`` table); ``solver`` the
+    registry name it runs (``name`` itself unless the table labels a variant with
+    ``solver = "..."``); ``options`` that solver's validated ``Options``; ``label`` the
+    display label for tables and plots.
     """
 
     name: str
+    solver: str
     seeds: tuple[int, ...]
-    option_items: tuple[tuple[str, object], ...] = ()
-    kind: str = ""
-
-    def __post_init__(self) -> None:
-        if not self.kind:
-            object.__setattr__(self, "kind", self.name)
+    options: object
+    label: str
 
     @property
-    def options(self) -> dict:
-        """Options for :func:`delta_ocp.solvers.solve` (PSOOptions fields / solve_ipopt kwargs)."""
-        return dict(self.option_items)
+    def spec(self):
+        """The registry's :class:`~delta_ocp.solvers.registry.SolverSpec` of ``solver``."""
+        return solver_spec(self.solver)
 
 
 @dataclass(frozen=True)
@@ -456,65 +455,38 @@ def _seeds(field, value) -> tuple[int, ...]:
 
 
 def _solvers(table) -> tuple[SolverConfig, ...]:
+    names = registered_names()
     if not isinstance(table, dict) or not table:
-        raise ConfigError(f"solvers must configure at least one of {', '.join(SOLVER_NAMES)}")
-    solvers = []
-    for name, body in table.items():
-        where = f"solvers.{name}"
-        if not isinstance(body, dict):
-            raise ConfigError(f"{where} must be a table, got {body!r}")
-        kind = body.get("solver", name)
-        if kind not in SOLVER_NAMES:
-            if "solver" in body:
-                raise ConfigError(
-                    f"{where}.solver must be one of {', '.join(SOLVER_NAMES)}, got {kind!r}"
-                )
-            raise ConfigError(
-                f"{where}: unknown solver {name!r}; use one of {', '.join(SOLVER_NAMES)} "
-                f'or label a variant with solver = "<one of them>"'
-            )
-        if not _NAME_PATTERN.match(name):
-            raise ConfigError(f"{where}: solver label must match [A-Za-z0-9_.]+, got {name!r}")
-        seeds = _seeds(f"{where}.seeds", body.get("seeds", DEFAULT_SEEDS))
-        options = {k: v for k, v in body.items() if k not in ("seeds", "solver")}
-        if kind in PSO_SOLVERS:
-            options = _pso_options(where, options)
-        else:
-            options = _ipopt_options(where, options)
-        solvers.append(SolverConfig(name, seeds, tuple(sorted(options.items())), kind))
-    # Solver order is the package's, not the file's, so row order never depends on layout.
-    order = {kind: i for i, kind in enumerate(SOLVER_NAMES)}
-    solvers.sort(key=lambda s: (s.name != s.kind, order[s.kind], s.name))
+        raise ConfigError(f"solvers must configure at least one of {', '.join(names)}")
+    solvers = [_solver(name, body, names) for name, body in table.items()]
+    # Solver order is the registry's, not the file's, so row order never depends on layout.
+    order = {solver: i for i, solver in enumerate(names)}
+    solvers.sort(key=lambda s: (s.name != s.solver, order[s.solver], s.name))
     return tuple(solvers)
 
 
-def _pso_options(where, options: dict) -> dict:
-    import pso
-
-    fields = {f.name for f in dataclasses.fields(pso.PSOOptions)}
-    allowed = (fields - set(_PSO_RENAMED.values())) | set(_PSO_RENAMED)
-    _check_keys(where, options, required=set(), allowed=allowed)
-    converted = {_PSO_RENAMED.get(k, k): v for k, v in options.items()}
-    converted.setdefault("n_particles", 20)
-    converted.setdefault("n_iterations", 200)
+def _solver(name: str, body, names: tuple[str, ...]) -> SolverConfig:
+    where = f"solvers.{name}"
+    if not isinstance(body, dict):
+        raise ConfigError(f"{where} must be a table, got {body!r}")
+    solver = body.get("solver", name)
+    if solver not in names:
+        if "solver" in body:
+            raise ConfigError(f"{where}.solver must be one of {', '.join(names)}, got {solver!r}")
+        raise ConfigError(
+            f"{where}: unknown solver {name!r}; use one of {', '.join(names)} "
+            f'or label a variant with solver = "<one of them>"'
+        )
+    if not _NAME_PATTERN.match(name):
+        raise ConfigError(f"{where}: solver label must match [A-Za-z0-9_.]+, got {name!r}")
+    spec = solver_spec(solver)
+    seeds = _seeds(f"{where}.seeds", body.get("seeds", DEFAULT_SEEDS))
+    label = body.get("label", spec.label if name == solver else f"{spec.label} ({name})")
+    if not isinstance(label, str) or not label.strip():
+        raise ConfigError(f"{where}.label must be a non-empty string, got {label!r}")
+    values = {k: v for k, v in body.items() if k not in ("seeds", "solver", "label")}
     try:
-        pso.PSOOptions(**converted)
-    except (TypeError, ValueError) as exc:
-        message = str(exc)
-        for config_key, field in _PSO_RENAMED.items():
-            message = message.replace(field, config_key)
-        raise ConfigError(f"{where}.{message}") from exc
-    return converted
-
-
-def _ipopt_options(where, options: dict) -> dict:
-    from delta_ocp.solvers.segment_nlp.solve import solve_ipopt
-
-    parameters = inspect.signature(solve_ipopt).parameters
-    allowed = {
-        k
-        for k, p in parameters.items()
-        if p.kind is inspect.Parameter.KEYWORD_ONLY and k not in ("seed",)
-    }
-    _check_keys(where, options, required=set(), allowed=allowed)
-    return dict(options)
+        options = spec.options(values)
+    except DeltaOCPError as exc:  # the message names solver.key and the value
+        raise ConfigError(str(exc).replace(f"{solver}.", f"{where}.", 1)) from exc
+    return SolverConfig(name, solver, seeds, options, label)

@@ -47,12 +47,6 @@ __all__ = [
 logger = logging.getLogger(__name__)
 
 JOINT_COLOURS = ("tab:blue", "tab:orange", "tab:green")
-SOLVER_LABELS = {
-    "improved_pso": "improved PSO",
-    "standard_pso": "standard PSO",
-    "ipopt": "IPOPT",
-    "improved_pso_graded": "improved PSO, graded",
-}
 _QUANTITIES = {
     "position": ("position_rad", "joint angle (deg)", 1),
     "velocity": ("velocity_rad_s", "joint velocity (rad/s)", 1),
@@ -233,15 +227,21 @@ def plot_convergence(histories: list[dict], *, label: str, ax=None, colour=None)
     return ax
 
 
-def plot_solver_boxes(runs, column: str, *, ax=None, ylabel: str, log: bool = False):
-    """Return Axes of a box per solver of ``column`` over seeds, seeds as points (× infeasible)."""
+def plot_solver_boxes(
+    runs, column: str, *, ax=None, ylabel: str, log: bool = False, labels: dict | None = None
+):
+    """Return Axes of a box per solver of ``column`` over seeds, seeds as points (× infeasible).
+
+    ``labels`` maps the runs.csv solver names to display labels (default: the names).
+    """
+    labels = labels or {}
     ax = _axes(ax)
     solvers = list(dict.fromkeys(runs["solver"]))
     data = [
         runs.loc[runs["solver"] == s, column].astype(float).dropna().to_numpy() for s in solvers
     ]
     ax.boxplot(data, showfliers=False)
-    ax.set_xticks(range(1, len(solvers) + 1), [SOLVER_LABELS.get(s, s) for s in solvers])
+    ax.set_xticks(range(1, len(solvers) + 1), [labels.get(s, s) for s in solvers])
     rng = np.random.default_rng(0)  # jitter only, fixed so the figure is reproducible
     for index, solver in enumerate(solvers, start=1):
         group = runs[runs["solver"] == solver]
@@ -326,21 +326,21 @@ def _case_plots(config: ExperimentConfig, case: Case, case_runs, histories, fold
         figure.savefig(folder / "fig09_path_434_vs_4334.png", dpi=120)
         plt.close(figure)
 
+    labels = {solver.name: solver.label for solver in config.solvers}
+    iterative = [s.name for s in config.solvers if s.spec.convergence_key == "best_fitness"]
     pso_histories = {
         solver: [
             histories[k]
             for k in sorted(histories)
             if k[0] == case.id and k[1] == solver and "best_fitness" in histories[k]
         ]
-        for solver in (s.name for s in config.solvers if s.kind in ("improved_pso", "standard_pso"))
+        for solver in iterative
     }
     pso_histories = {s: h for s, h in pso_histories.items() if h}
     if pso_histories:
         figure, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
         for index, (solver, group) in enumerate(pso_histories.items()):
-            plot_convergence(
-                group, label=SOLVER_LABELS.get(solver, solver), ax=ax, colour=f"C{index}"
-            )
+            plot_convergence(group, label=labels[solver], ax=ax, colour=f"C{index}")
         feasible_best = case_runs.loc[case_runs["feasible"], "total_time_s"]
         if len(feasible_best):
             ax.axhline(
@@ -384,7 +384,7 @@ def _case_plots(config: ExperimentConfig, case: Case, case_runs, histories, fold
         plt.close(figure)
 
     figure, axes = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
-    plot_solver_boxes(case_runs, "total_time_s", ax=axes[0], ylabel="total time (s)")
+    plot_solver_boxes(case_runs, "total_time_s", ax=axes[0], ylabel="total time (s)", labels=labels)
     axes[0].set_title("total motion time per solver")
     if n == len(paper.TABLE3[0][0]) and np.allclose(
         problem.key_points_mm, [p for _, p, _ in paper.TABLE2]
@@ -404,7 +404,12 @@ def _case_plots(config: ExperimentConfig, case: Case, case_runs, histories, fold
         )
         axes[0].legend(fontsize=8)
     plot_solver_boxes(
-        case_runs, "wall_time_s", ax=axes[1], ylabel="wall time per run (s)", log=True
+        case_runs,
+        "wall_time_s",
+        ax=axes[1],
+        ylabel="wall time per run (s)",
+        log=True,
+        labels=labels,
     )
     axes[1].set_title("solver runtime per run")
     figure.suptitle(f"{label}: {len(case_runs)} runs")

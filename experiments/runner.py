@@ -18,15 +18,22 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from delta_ocp.problem import SegmentTimeProblem
 from delta_ocp.solvers.registry import solve
 
-from .config import ConfigError, ExperimentConfig
-from .store import RunStore, run_columns
+from .config import ConfigError, ExperimentConfig, SolverConfig
+from .record import RunRecord
+from .store import RunStore
 
-__all__ = ["RunInterrupted", "RunOutcome", "RunSpec", "execute_run", "plan_runs", "run_experiment"]
+__all__ = [
+    "FinishedRun",
+    "RunInterrupted",
+    "RunOutcome",
+    "RunSpec",
+    "execute_run",
+    "plan_runs",
+    "run_experiment",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -39,19 +46,30 @@ class RunInterrupted(KeyboardInterrupt):
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One solve: the case's problem, the solver, its options and the seed."""
+    """One solve: the case and its problem, the configured solver and the seed."""
 
     case: str
-    solver: str
+    solver: SolverConfig = field(repr=False)
     seed: int
     problem: SegmentTimeProblem = field(repr=False)
-    options: dict = field(default_factory=dict, repr=False)
-    kind: str = ""  # the solver run (delta_ocp.solvers name); "" means ``solver`` itself
 
     @property
     def key(self) -> tuple[str, str, int]:
-        """(case, solver, seed): the row's identity in runs.csv."""
-        return (self.case, self.solver, self.seed)
+        """(case, solver label, seed): the row's identity in runs.csv."""
+        return (self.case, self.solver.name, self.seed)
+
+
+@dataclass(frozen=True)
+class FinishedRun:
+    """What a worker sends back: the row and the convergence history."""
+
+    record: RunRecord
+    history: dict
+
+    @property
+    def key(self) -> tuple[str, str, int]:
+        """(case, solver label, seed)."""
+        return self.record.key
 
 
 @dataclass(frozen=True)
@@ -70,10 +88,7 @@ def plan_runs(config: ExperimentConfig) -> list[RunSpec]:
     for case in config.cases:
         problem = config.problem(case)
         for solver in config.solvers:
-            specs.extend(
-                RunSpec(case.id, solver.name, seed, problem, solver.options, solver.kind)
-                for seed in solver.seeds
-            )
+            specs.extend(RunSpec(case.id, solver, seed, problem) for seed in solver.seeds)
     return specs
 
 
@@ -84,41 +99,15 @@ def stable_sort_key(config: ExperimentConfig):
     return lambda key: (cases[key[0]], solvers[key[1]], key[2])
 
 
-def execute_run(spec: RunSpec) -> tuple[tuple[str, str, int], dict, dict]:
-    """Solve one run; return (key, runs.csv row, history arrays). Never raises for a solver."""
-    n = spec.problem.n_segments
+def execute_run(spec: RunSpec) -> FinishedRun:
+    """Solve one run and return its certified row and history. Never raises for a solver."""
+    case, label, seed = spec.key
     try:
-        result = solve(spec.problem, spec.kind or spec.solver, seed=spec.seed, options=spec.options)
-        x = np.asarray(result.x, dtype=float)
-        peaks = spec.problem.evaluate(x[None]).peaks
-        row = {
-            **{f"t_{k + 1}": float(x[k]) for k in range(n)},
-            "total_time_s": float(np.sum(x)),
-            "max_velocity_rad_s": float(np.max(peaks.velocity_rad_s)),
-            "max_acceleration_rad_s2": float(np.max(peaks.acceleration_rad_s2)),
-            "max_jerk_rad_s3": float(np.max(peaks.jerk_rad_s3)),
-            "max_velocity_ratio": float(result.velocity_ratio),
-            "max_acceleration_ratio": float(result.acceleration_ratio),
-            "max_jerk_ratio": float(result.jerk_ratio),
-            "max_violation": float(result.max_violation),
-            "feasible": bool(result.success),
-            "status": result.status.value,
-            "wall_time_s": float(result.wall_time_s),
-            "n_evaluations": int(result.nfev),
-            "n_iterations": int(result.nit),
-            "message": " ".join(str(result.message).split()),
-        }
-        history = dict(result.history)
+        result = solve(spec.problem, spec.solver.solver, seed=seed, options=spec.solver.options)
+        return FinishedRun(RunRecord.from_result(case, label, seed, result), dict(result.history))
     except Exception as exc:  # one failed solve is a row, not a crashed experiment
-        logger.warning("%s seed %d on %s failed: %s", spec.solver, spec.seed, spec.case, exc)
-        row = {
-            "feasible": False,
-            "status": "solver_error",
-            "message": f"{type(exc).__name__}: {' '.join(str(exc).split())}",
-        }
-        history = {}
-    row.update(case=spec.case, solver=spec.solver, seed=spec.seed)
-    return spec.key, row, history
+        logger.warning("%s seed %d on %s failed: %s", label, seed, case, exc)
+        return FinishedRun(RunRecord.failure(case, label, seed, exc), {})
 
 
 def _completed(specs: list[RunSpec], jobs: int) -> Iterator[tuple]:
@@ -216,7 +205,7 @@ def run_experiment(
         (out_dir / CONFIG_COPY).write_text(config.source_text, encoding="utf-8")
     specs = plan_runs(config)
     n_segments = max(len(case.task.degrees) for case in config.cases)
-    store = RunStore(out_dir, run_columns(n_segments), stable_sort_key(config), resume=resume)
+    store = RunStore(out_dir, RunRecord.columns(n_segments), stable_sort_key(config), resume=resume)
     todo = [spec for spec in specs if spec.key not in store.done]
     logger.info(
         "%d runs planned, %d already in %s, %d to run on %d job(s)",
@@ -228,8 +217,9 @@ def run_experiment(
     )
     written = 0
     with _progress(len(todo), progress) as bar:
-        for key, row, history in _completed(todo, jobs):
-            store.append(key, row, history)
+        for finished in _completed(todo, jobs):
+            key, row = finished.key, finished.record.row()
+            store.append(key, row, finished.history)
             written += 1
             bar.update(1)
             logger.debug(

@@ -20,37 +20,13 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["HISTORIES_FILE", "RUNS_FILE", "RunStore", "read_histories", "read_runs", "run_columns"]
+__all__ = ["HISTORIES_FILE", "RUNS_FILE", "RunStore", "read_histories", "read_runs"]
 
 RUNS_FILE = "runs.csv"
 HISTORIES_FILE = "histories.jsonl"
 
 #: Columns measured rather than computed: they differ between otherwise identical runs.
 TIMING_COLUMNS = ("wall_time_s",)
-
-
-def run_columns(n_segments: int) -> list[str]:
-    """Return the runs.csv header for cases of up to ``n_segments`` segments."""
-    return [
-        "case",
-        "solver",
-        "seed",
-        *(f"t_{k}" for k in range(1, n_segments + 1)),
-        "total_time_s",
-        "max_velocity_rad_s",
-        "max_acceleration_rad_s2",
-        "max_jerk_rad_s3",
-        "max_velocity_ratio",
-        "max_acceleration_ratio",
-        "max_jerk_ratio",
-        "max_violation",
-        "feasible",
-        "status",
-        "wall_time_s",
-        "n_evaluations",
-        "n_iterations",
-        "message",
-    ]
 
 
 def format_value(value) -> str:

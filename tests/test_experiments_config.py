@@ -30,7 +30,7 @@ def test_good_config_parses_with_documented_defaults():
     assert case.id == "task0-limits0"
     assert case.limits.max_acceleration_rad_s2 is None
     assert config.solvers[0].seeds == (0,)
-    assert config.solvers[0].options == {"n_particles": 4, "n_iterations": 2}
+    assert (config.solvers[0].options.n_particles, config.solvers[0].options.n_iterations) == (4, 2)
 
 
 def test_sweep_cases_have_stable_ids():
@@ -83,14 +83,14 @@ def test_paper_config_is_the_papers_setting():
     for case in config.cases:
         assert case.limits.max_velocity_rad_s == 10.0
         assert case.task.degrees == (4, 3, 3, 4)
-    kinds = {solver.kind for solver in config.solvers}
+    kinds = {solver.solver for solver in config.solvers}
     assert kinds == {"improved_pso", "standard_pso", "ipopt"}
     for solver in config.solvers:
         assert solver.seeds == tuple(range(30))
-        if solver.kind != "ipopt":
-            assert solver.options["n_particles"] == 20 and solver.options["n_iterations"] == 200
+        if solver.solver != "ipopt":
+            assert solver.options.n_particles == 20 and solver.options.n_iterations == 200
     graded = config.solver("improved_pso_graded")
-    assert graded.kind == "improved_pso" and graded.options["constraint_handling"] == "graded"
+    assert graded.solver == "improved_pso" and graded.options.constraint_handling == "graded"
 
 
 def test_labelled_solver_variant_needs_a_known_solver():
@@ -98,7 +98,7 @@ def test_labelled_solver_variant_needs_a_known_solver():
     with pytest.raises(ConfigError, match=r"solvers\.fast\.solver"):
         parse_config(base + '[solvers.fast]\nsolver = "genetic"\nseeds = 1\n')
     config = parse_config(base + '[solvers.fast]\nsolver = "standard_pso"\nseeds = 1\n')
-    assert config.solvers[0].name == "fast" and config.solvers[0].kind == "standard_pso"
+    assert config.solvers[0].name == "fast" and config.solvers[0].solver == "standard_pso"
 
 
 V10 = "[limits]\nmax_velocity_rad_s = 10\n"

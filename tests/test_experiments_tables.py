@@ -10,7 +10,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from experiments.store import RunStore, read_histories, read_runs, run_columns
+from experiments.record import RunRecord
+from experiments.store import RunStore, read_histories, read_runs
 from experiments.tables import markdown_table, summary_table
 
 
@@ -58,7 +59,7 @@ def test_markdown_table_shape():
 
 
 def test_store_appends_sorts_and_survives_a_torn_line(tmp_path):
-    columns = run_columns(2)
+    columns = RunRecord.columns(2)
     order = {"x": 0, "y": 1}
     store = RunStore(tmp_path, columns, lambda k: (order[k[1]], k[2]), resume=False)
     for solver, seed in (("y", 1), ("x", 2), ("x", 0)):

@@ -1,4 +1,4 @@
-"""The exact time-scaling argument: slowing a motion down by lambda divides derivative r by lambda^r.
+"""Exact time scaling: slowing a motion by lambda divides derivative r by lambda^r.
 
 Scaling every duration by lambda >= 1 leaves the normalised coefficients and the
 path unchanged, so with lambda = max(1, v-ratio, sqrt(a-ratio), cbrt(j-ratio)) the

@@ -1,21 +1,25 @@
-"""The paper's PSO (and the standard baseline) applied to a segment-time problem."""
+"""The paper's PSO (and the standard baseline) on a segment-time problem.
+
+The swarm minimises the total time with the exact checker's violation as its
+constraint (joint range included), so a particle is feasible exactly when the
+checker says so; the reported verdict is the registry's certificate.
+"""
 
 from __future__ import annotations
 
 import dataclasses
-import time
 
 import numpy as np
 
 import pso
 
 from ..problem import SegmentTimeProblem
-from ..result import OptimizationResult, SolverStatus
+from ..result import OptimizationResult, RawSolution
 
-__all__ = ["PSO_SOLVERS", "solve_pso", "swarm_objective"]
+__all__ = ["PSO_ALIASES", "solve_pso", "solve_swarm", "swarm_objective"]
 
-#: Solver name -> pso variant.
-PSO_SOLVERS = {"improved_pso": "improved", "standard_pso": "standard"}
+#: Config spellings of PSOOptions fields.
+PSO_ALIASES = {"particles": "n_particles", "iterations": "n_iterations"}
 
 
 def swarm_objective(problem: SegmentTimeProblem):
@@ -32,25 +36,10 @@ def swarm_objective(problem: SegmentTimeProblem):
     return objective
 
 
-def solve_pso(
-    problem: SegmentTimeProblem,
-    *,
-    variant: str = "improved",
-    seed: int = 0,
-    options: pso.PSOOptions | dict | None = None,
-) -> OptimizationResult:
-    """Return the PSO result, certified by the exact checker.
-
-    Parameters
-    ----------
-    variant : {"improved", "standard"}
-    seed : int
-        Seed of the swarm's ``numpy.random.default_rng``.
-    options : PSOOptions or dict of its fields, optional
-    """
-    if isinstance(options, dict):
-        options = pso.PSOOptions(**options)
-    start = time.perf_counter()
+def solve_swarm(
+    problem: SegmentTimeProblem, options: pso.PSOOptions, seed: int, *, variant: str
+) -> RawSolution:
+    """Run ``pso.minimize`` (``variant`` "improved" or "standard") and return its raw answer."""
     run = pso.minimize(
         swarm_objective(problem),
         problem.lower_bounds_s,
@@ -59,28 +48,14 @@ def solve_pso(
         options=options,
         seed=seed,
     )
-    wall_time_s = time.perf_counter() - start
-    check = problem.evaluate(run.x[None]).check
-    feasible = bool(check.feasible[0])
-    if feasible:
-        status = SolverStatus.SUCCESS
-    else:
-        status = SolverStatus.INFEASIBLE
-    return OptimizationResult(
-        x=np.array(run.x),
-        fun=float(np.sum(run.x)),
-        success=feasible,
-        status=status,
-        message=run.message,
+    times = np.array(run.x, dtype=float)
+    return RawSolution(
+        trajectory=problem.spline(times),
+        x=times,
+        segment_times_s=times,
         nit=run.nit,
         nfev=run.nfev,
-        wall_time_s=wall_time_s,
-        solver=f"{variant}_pso",
-        seed=seed,
-        velocity_ratio=float(check.velocity_ratio[0]),
-        acceleration_ratio=float(check.acceleration_ratio[0]),
-        jerk_ratio=float(check.jerk_ratio[0]),
-        max_violation=float(check.max_violation[0]),
+        message=run.message,
         history={
             "best_fitness": run.history_best_fitness,
             "best_violation": run.history_best_violation,
@@ -88,3 +63,16 @@ def solve_pso(
         },
         info={"options": dataclasses.asdict(run.options)},
     )
+
+
+def solve_pso(
+    problem: SegmentTimeProblem,
+    *,
+    variant: str = "improved",
+    seed: int = 0,
+    options: pso.PSOOptions | dict | None = None,
+) -> OptimizationResult:
+    """Return the certified PSO result (``delta_ocp.solve(problem, f"{variant}_pso")``)."""
+    from .registry import solve
+
+    return solve(problem, f"{variant}_pso", seed=seed, options=options)

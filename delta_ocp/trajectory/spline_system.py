@@ -34,7 +34,6 @@ import math
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
 
-import casadi as ca
 import numpy as np
 
 from ..errors import DegreeSequenceError
@@ -428,12 +427,14 @@ def unflatten_coefficients(flat: np.ndarray, structure: SplineStructure) -> np.n
     return out
 
 
-def build_coefficient_function(degrees=DEFAULT_DEGREES, n_joints: int = 3) -> ca.Function:
+def build_coefficient_function(degrees=DEFAULT_DEGREES, n_joints: int = 3):
     """Return ``spline_coefficients(segment_times_s[n], knots_rad[n+1, J]) -> coefficients[N, J]``.
 
     The stacked normalised coefficients (segment k at rows offsets[k]:offsets[k+1],
     lowest power first), from the same A0/A1/A2 structure as the NumPy solve.
     """
+    import casadi as ca  # deferred: importing the trajectory maths must not load CasADi
+
     structure = spline_structure(tuple(degrees))
     n = structure.n_segments
     times = ca.SX.sym("segment_times_s", n)
@@ -449,8 +450,9 @@ def build_coefficient_function(degrees=DEFAULT_DEGREES, n_joints: int = 3) -> ca
     )
 
 
-def symbolic_matrix(structure: SplineStructure, times) -> ca.SX:
-    """Return A(t) as a CasADi expression of the (n,) symbolic segment times."""
+def symbolic_matrix(structure: SplineStructure, times):
+    """Return A(t) as a CasADi expression (SX) of the (n,) symbolic segment times."""
+    import casadi as ca
     matrix = ca.DM(structure.a0)
     for k in range(structure.n_segments - 1):
         ratio = times[k] / times[k + 1]

@@ -1,0 +1,116 @@
+"""IPOPT on the segment-time NLP with exact constraints, as a registry entry.
+
+The CasADi NLP (:mod:`delta_ocp.solvers.segment_nlp`) is imported only when a
+solve runs, so validating a config or importing the registry stays cheap.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ..problem import SegmentTimeProblem
+from ..result import RawSolution, SolverStatus
+from .options import OptionsError, check_bool, check_int, check_real
+from .registry import SolverSpec
+
+__all__ = ["SPEC", "IPOPTOptions"]
+
+
+@dataclass(frozen=True)
+class IPOPTOptions:
+    """Options of the certified IPOPT solve (:func:`.segment_nlp.solve.solve_ipopt`).
+
+    Attributes
+    ----------
+    starts : tuple of tuples, optional
+        Extra initial time vectors (e.g. a PSO result), clipped into the bounds.
+    n_random_starts : int, starts drawn uniformly in the box from the run's seed
+    include_upper_start : bool, also start from every t_k at its upper bound
+    max_rounds : int, cap on exchange rounds (IPOPT solves) per start
+    exchange_tolerance : float, the exchange stops once the exact violation is below it
+    n_grid_intervals : int, fixed grid s = i / n_grid_intervals per segment
+    n_slot_layers : int, rounds of critical points kept as constraints
+    """
+
+    starts: tuple[tuple[float, ...], ...] | None = None
+    n_random_starts: int = 3
+    include_upper_start: bool = True
+    max_rounds: int = 10
+    exchange_tolerance: float = 1e-8
+    n_grid_intervals: int = 7
+    n_slot_layers: int = 10
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        set_(
+            self,
+            "n_random_starts",
+            check_int("n_random_starts", self.n_random_starts, minimum=0, maximum=1000),
+        )
+        set_(
+            self, "include_upper_start", check_bool("include_upper_start", self.include_upper_start)
+        )
+        set_(self, "max_rounds", check_int("max_rounds", self.max_rounds, minimum=1, maximum=200))
+        set_(
+            self,
+            "exchange_tolerance",
+            check_real("exchange_tolerance", self.exchange_tolerance, minimum=0.0, maximum=1.0),
+        )
+        set_(
+            self,
+            "n_grid_intervals",
+            check_int("n_grid_intervals", self.n_grid_intervals, minimum=1, maximum=200),
+        )
+        set_(
+            self,
+            "n_slot_layers",
+            check_int("n_slot_layers", self.n_slot_layers, minimum=1, maximum=200),
+        )
+        set_(self, "starts", _check_starts(self.starts))
+        if self.starts is None and self.n_random_starts == 0 and not self.include_upper_start:
+            raise OptionsError(
+                "no start: include_upper_start = false, n_random_starts = 0 and no starts"
+            )
+
+
+def _check_starts(starts):
+    if starts is None:
+        return None
+    try:
+        rows = np.atleast_2d(np.asarray(starts, dtype=float))
+    except (TypeError, ValueError) as exc:
+        raise OptionsError(f"starts must be a list of time vectors, got {starts!r}") from exc
+    if rows.ndim != 2 or rows.size == 0 or not np.all(np.isfinite(rows) & (rows > 0.0)):
+        raise OptionsError(f"starts must be a list of finite positive time vectors, got {starts!r}")
+    return tuple(tuple(float(v) for v in row) for row in rows)
+
+
+def solve(problem: SegmentTimeProblem, options: IPOPTOptions, seed: int) -> RawSolution:
+    """Run the multi-start certified IPOPT solve and return its raw answer."""
+    from .segment_nlp.solve import solve_ipopt  # builds CasADi solvers on first use
+
+    result = solve_ipopt(problem, seed=seed, **asdict(options))
+    times = np.asarray(result.x, dtype=float)
+    solved = np.all(np.isfinite(times)) and np.all(times > 0.0)
+    if result.status is SolverStatus.SOLVER_ERROR or not solved:
+        return RawSolution.failure(result.message, history=result.history, info=result.info)
+    return RawSolution(
+        trajectory=problem.spline(times),
+        x=times,
+        segment_times_s=times,
+        nit=result.nit,
+        nfev=result.nfev,
+        message=result.message,
+        history=result.history,
+        info=result.info,
+    )
+
+
+SPEC = SolverSpec(
+    name="ipopt",
+    label="IPOPT, exact constraints",
+    options_type=IPOPTOptions,
+    solve=solve,
+)

@@ -1,0 +1,109 @@
+"""One row of runs.csv: a :class:`RunRecord`, whose fields define the columns.
+
+The row is built from the certified result alone (the registry's certificate),
+so the ``feasible`` column means the same thing for every solver.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+__all__ = ["RunRecord"]
+
+_NAN = math.nan
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """The outcome of one (case, solver label, seed) run; angles in degrees (a table edge)."""
+
+    case: str
+    solver: str
+    seed: int
+    segment_times_s: tuple[float, ...] = ()  # columns t_1 ... t_n
+    total_time_s: float = _NAN
+    max_velocity_rad_s: float = _NAN
+    max_acceleration_rad_s2: float = _NAN
+    max_jerk_rad_s3: float = _NAN
+    max_velocity_ratio: float = _NAN
+    max_acceleration_ratio: float = _NAN
+    max_jerk_ratio: float = _NAN
+    min_joint_angle_deg: float = _NAN
+    max_joint_angle_deg: float = _NAN
+    joint_range_violation: float = _NAN
+    max_violation: float = _NAN
+    feasible: bool = False
+    status: str = "solver_error"
+    wall_time_s: float = _NAN
+    n_evaluations: int | None = None
+    n_iterations: int | None = None
+    message: str = ""
+
+    @classmethod
+    def columns(cls, n_segments: int) -> list[str]:
+        """The runs.csv header for cases of up to ``n_segments`` segments."""
+        names = []
+        for field in fields(cls):
+            if field.name == "segment_times_s":
+                names.extend(f"t_{k}" for k in range(1, n_segments + 1))
+            else:
+                names.append(field.name)
+        return names
+
+    @classmethod
+    def from_result(cls, case: str, solver: str, seed: int, result) -> RunRecord:
+        """Build the row of a certified :class:`~delta_ocp.result.OptimizationResult`."""
+        certificate = result.certificate
+        common = {
+            "case": case,
+            "solver": solver,
+            "seed": seed,
+            "feasible": bool(result.success),
+            "status": result.status.value,
+            "wall_time_s": float(result.wall_time_s),
+            "n_evaluations": int(result.nfev),
+            "n_iterations": int(result.nit),
+            "message": " ".join(str(result.message).split()),
+        }
+        if certificate is None:
+            return cls(**common)
+        return cls(
+            **common,
+            segment_times_s=tuple(float(t) for t in np.ravel(result.x)),
+            total_time_s=float(result.fun),
+            max_velocity_rad_s=certificate.peak_velocity_rad_s,
+            max_acceleration_rad_s2=certificate.peak_acceleration_rad_s2,
+            max_jerk_rad_s3=certificate.peak_jerk_rad_s3,
+            max_velocity_ratio=certificate.velocity_ratio,
+            max_acceleration_ratio=certificate.acceleration_ratio,
+            max_jerk_ratio=certificate.jerk_ratio,
+            min_joint_angle_deg=float(np.degrees(np.min(certificate.min_angle_rad))),
+            max_joint_angle_deg=float(np.degrees(np.max(certificate.max_angle_rad))),
+            joint_range_violation=certificate.joint_range_violation,
+            max_violation=certificate.max_violation,
+        )
+
+    @classmethod
+    def failure(cls, case: str, solver: str, seed: int, exc: BaseException) -> RunRecord:
+        """The row of a run whose solve raised (a failed run is a row, not a crash)."""
+        message = f"{type(exc).__name__}: {' '.join(str(exc).split())}"
+        return cls(case=case, solver=solver, seed=seed, message=message)
+
+    def row(self) -> dict:
+        """Return {column: value} (``t_k`` expanded, absent times left out)."""
+        out = {}
+        for field in fields(self):
+            value = getattr(self, field.name)
+            if field.name == "segment_times_s":
+                out.update({f"t_{k}": t for k, t in enumerate(value, start=1)})
+            else:
+                out[field.name] = value
+        return out
+
+    @property
+    def key(self) -> tuple[str, str, int]:
+        """(case, solver, seed): the row's identity in runs.csv."""
+        return (self.case, self.solver, self.seed)
