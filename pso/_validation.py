@@ -9,13 +9,15 @@ import numbers
 from collections.abc import Iterable
 
 
-def check_int(name: str, value: object, *, minimum: int) -> int:
-    """Return ``value`` as an ``int`` after checking it is an integer ``>= minimum``."""
+def check_int(name: str, value: object, *, minimum: int, maximum: int | None = None) -> int:
+    """Return ``value`` as an ``int`` after checking it is an integer in [minimum, maximum]."""
     # bool is an Integral subclass; True particles is a bug, not 1 particle.
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise TypeError(f"{name} must be an integer, got {value!r}")
     if value < minimum:
         raise ValueError(f"{name} must be >= {minimum}, got {value}")
+    if maximum is not None and value > maximum:
+        raise ValueError(f"{name} must be <= {maximum}, got {value}")
     return int(value)
 
 

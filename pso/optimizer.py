@@ -51,6 +51,11 @@ Callback = Callable[[int, SwarmState], bool | None]
 """``callback(iteration, state)`` after each iteration (1-based); return True to stop."""
 
 
+#: Largest accepted swarm size and iteration count.
+MAX_PARTICLES = 100_000
+MAX_ITERATIONS = 1_000_000
+
+
 @dataclass(frozen=True)
 class PSOOptions:
     """Settings of :func:`minimize`. Defaults follow Liu et al. (2020) where it gives values.
@@ -107,8 +112,17 @@ class PSOOptions:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "n_particles", check_int("n_particles", self.n_particles, minimum=2))
-        set_(self, "n_iterations", check_int("n_iterations", self.n_iterations, minimum=1))
+        # Upper caps keep a typo from allocating gigabytes or running for days.
+        set_(
+            self,
+            "n_particles",
+            check_int("n_particles", self.n_particles, minimum=2, maximum=MAX_PARTICLES),
+        )
+        set_(
+            self,
+            "n_iterations",
+            check_int("n_iterations", self.n_iterations, minimum=1, maximum=MAX_ITERATIONS),
+        )
         set_(self, "w_max", check_real("w_max", self.w_max))
         set_(self, "w_min", check_real("w_min", self.w_min, minimum=0.0))
         if self.w_min > self.w_max:
