@@ -14,8 +14,9 @@ from .errors import DeltaOCPError
 from .robot.geometry import PAPER_GEOMETRY, DeltaGeometry
 from .robot.kinematics import inverse_kinematics
 from .tasks.gate_path import PAPER_KEY_POINTS_MM
+from .trajectory.family import SplineFamily, spline_family
 from .trajectory.spline import JointSpline, fit_spline, validate_segment_times
-from .trajectory.spline_system import DEFAULT_DEGREES, solve_coefficients, spline_structure
+from .trajectory.spline_system import DEFAULT_DEGREES
 
 __all__ = ["SegmentTimeProblem", "SwarmEvaluation", "paper_problem"]
 
@@ -60,7 +61,7 @@ class SegmentTimeProblem:
     knots_rad: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        structure = spline_structure(tuple(self.degrees))
+        structure = spline_family(self.degrees)
         object.__setattr__(self, "degrees", structure.degrees)
         points = np.array(self.key_points_mm, dtype=float)
         if points.shape != (structure.n_segments + 1, 3):
@@ -83,6 +84,11 @@ class SegmentTimeProblem:
         object.__setattr__(self, "key_points_mm", points)
         object.__setattr__(self, "time_bounds_s", (lower, upper))
         object.__setattr__(self, "knots_rad", knots)
+
+    @property
+    def family(self) -> SplineFamily:
+        """The trajectory family of ``degrees`` (free coefficients: the minimum-norm member)."""
+        return spline_family(self.degrees)
 
     @property
     def n_segments(self) -> int:
@@ -111,7 +117,7 @@ class SegmentTimeProblem:
         (max_violation <= 0). The verdict reported for an answer is :meth:`certify`'s.
         """
         times = validate_segment_times(segment_times_s, self.n_segments)
-        coefficients = solve_coefficients(times, self.knots_rad, self.degrees)
+        coefficients = self.family.coefficients(times, self.knots_rad)
         peaks = exact_peaks(coefficients, times)
         range_violation = joint_range_violation(coefficients, self.geometry.joint_limits_rad)
         check = check_limits(peaks, self.limits, joint_range_violation=range_violation)

@@ -8,8 +8,9 @@ import numpy as np
 
 from ..check.peaks import SplinePeaks, exact_peaks
 from ..errors import DeltaOCPError
+from .family import spline_family
 from .piecewise import PiecewisePolynomial
-from .spline_system import DEFAULT_DEGREES, solve_coefficients, spline_structure
+from .spline_system import DEFAULT_DEGREES
 
 __all__ = ["JointSpline", "fit_spline", "validate_segment_times"]
 
@@ -80,24 +81,27 @@ class JointSpline(PiecewisePolynomial):
         return out
 
 
-def fit_spline(knots_rad, segment_times_s, degrees=DEFAULT_DEGREES) -> JointSpline:
+def fit_spline(knots_rad, segment_times_s, degrees=DEFAULT_DEGREES, free=None) -> JointSpline:
     """Return the spline through ``knots_rad`` (n + 1, J) with segment durations (n,) s.
 
-    Zero velocity and acceleration at both ends, C2 at interior knots; ``degrees``
-    is any sequence whose unknowns equal those conditions (4-3-3-4, 4-3-4, 3-5-3...).
+    Zero velocity and acceleration at both ends, C2 at interior knots. ``degrees`` is
+    any family of :mod:`delta_ocp.trajectory.family`: square ones (4-3-3-4, 4-3-4,
+    3-5-3) are fully determined; richer ones (4-4-4-4, ...) take their null-space
+    coordinates ``free`` (n_free, J) (None: the minimum-norm member).
     """
-    structure = spline_structure(tuple(degrees))
-    knots = _validate_knots(knots_rad, structure.n_segments)
-    times = validate_segment_times(segment_times_s, structure.n_segments)
+    family = spline_family(degrees)
+    knots = _validate_knots(knots_rad, family.n_segments)
+    times = validate_segment_times(segment_times_s, family.n_segments)
     if times.shape[0] != 1:
         raise DeltaOCPError("fit_spline takes one time vector; use solve_coefficients for a batch")
-    coefficients = solve_coefficients(times, knots, structure.degrees)[0]
+    batch_free = None if free is None else np.asarray(free, dtype=float)[None]
+    coefficients = family.coefficients(times, knots, batch_free)[0]
     for array in (knots, coefficients):
         array.setflags(write=False)
     return JointSpline(
         breakpoints_s=np.concatenate([[0.0], np.cumsum(times[0])]),
         coefficients=coefficients,
-        key_point_breaks=tuple(range(structure.n_segments + 1)),
+        key_point_breaks=tuple(range(family.n_segments + 1)),
         knots_rad=knots,
-        degrees=structure.degrees,
+        degrees=family.degrees,
     )

@@ -69,7 +69,8 @@ class SplineStructure:
     degrees : tuple of int, length n
     offsets : tuple of int, length n + 1; segment k's coefficients are
         ``a[offsets[k]:offsets[k + 1]]`` (lowest power first).
-    a0 : ndarray (N, N); a1, a2 : ndarray (n - 1, N, N); select : ndarray (N, n + 1)
+    a0 : ndarray (m, N); a1, a2 : ndarray (n - 1, m, N); select : ndarray (m, n + 1)
+        m = 4 n + 2 conditions on N unknowns (m = N for the square families).
     """
 
     degrees: tuple[int, ...]
@@ -90,6 +91,16 @@ class SplineStructure:
         return self.offsets[-1]
 
     @property
+    def n_conditions(self) -> int:
+        """Number of conditions m (rows of A)."""
+        return self.a0.shape[0]
+
+    @property
+    def n_free(self) -> int:
+        """Unknowns beyond the conditions per joint, N - m (0 for 4-3-3-4)."""
+        return self.n_unknowns - self.n_conditions
+
+    @property
     def max_degree(self) -> int:
         """Highest degree in the sequence."""
         return max(self.degrees)
@@ -99,17 +110,17 @@ class SplineStructure:
         # [A1_1 .. A1_{n-1}, A2_1 .. A2_{n-1}] flattened, so that A(t) is one matmul of
         # [rho, rho^2] (B, 2(n-1)) with it: fewer, larger operations than two einsums.
         size = self.n_unknowns
-        basis = np.concatenate([self.a1, self.a2]).reshape(-1, size * size)
+        basis = np.concatenate([self.a1, self.a2]).reshape(-1, self.n_conditions * size)
         basis.setflags(write=False)
         return basis
 
     def matrix(self, segment_times_s) -> np.ndarray:
-        """Return A for a batch of time vectors, shape (B, N, N) from (B, n)."""
+        """Return A for a batch of time vectors, shape (B, m, N) from (B, n)."""
         times = np.atleast_2d(np.asarray(segment_times_s, dtype=float))
-        size = self.n_unknowns
+        shape = (-1, self.n_conditions, self.n_unknowns)
         ratios = times[:, :-1] / times[:, 1:]
         weights = np.concatenate([ratios, ratios * ratios], axis=1)
-        return (weights @ self._ratio_basis).reshape(-1, size, size) + self.a0
+        return (weights @ self._ratio_basis).reshape(shape) + self.a0
 
     @cached_property
     def condensed(self) -> _CondensedPlan | None:
@@ -117,7 +128,8 @@ class SplineStructure:
         return _condensed_plan(self.degrees)
 
 
-def _check_degrees(degrees) -> tuple[int, ...]:
+def parse_degrees(degrees) -> tuple[int, ...]:
+    """Return ``degrees`` as a non-empty tuple of integers >= 1, or raise naming them."""
     try:
         degrees = tuple(int(d) for d in degrees)
     except (TypeError, ValueError) as exc:
@@ -126,37 +138,45 @@ def _check_degrees(degrees) -> tuple[int, ...]:
         ) from exc
     if not degrees or any(d < 1 for d in degrees):
         raise DegreeSequenceError(f"degrees must be non-empty and each >= 1, got {degrees!r}")
+    return degrees
+
+
+def n_conditions(n_segments: int) -> int:
+    """Conditions of a C2 rest-to-rest spline: 3 at each end and 4 per interior knot."""
+    return 4 * n_segments + 2
+
+
+def _check_degrees(degrees) -> tuple[int, ...]:
+    degrees = parse_degrees(degrees)
     unknowns = sum(d + 1 for d in degrees)
-    conditions = 4 * len(degrees) + 2
+    conditions = n_conditions(len(degrees))
     if unknowns != conditions:
         diff = unknowns - conditions
         what = f"{diff} unknown(s) too many" if diff > 0 else f"{-diff} condition(s) missing"
         raise DegreeSequenceError(
             f"degree sequence {'-'.join(map(str, degrees))} has {unknowns} unknowns but "
             f"{conditions} conditions (zero end velocity/acceleration, knot positions, C2 "
-            f"interior knots): {what}; use e.g. 4-3-3-4, 4-3-4 or 3-5-3"
+            f"interior knots): {what}; use e.g. 4-3-3-4, 4-3-4 or 3-5-3, or a family with "
+            "free coefficients (delta_ocp.trajectory.family)"
         )
     return degrees
 
 
-@lru_cache(maxsize=32)
-def spline_structure(degrees=DEFAULT_DEGREES) -> SplineStructure:
-    """Return the constant structure of A(t), b for ``degrees`` (validated, cached).
+def condition_rows(degrees: tuple[int, ...]) -> SplineStructure:
+    """Return the conditions (m = 4 n + 2 rows) on the N = sum(d + 1) coefficients.
 
-    Raises
-    ------
-    DegreeSequenceError
-        If the number of unknowns differs from the number of conditions, or A is
-        singular for this sequence.
+    Rows: start position, velocity, acceleration; per interior knot the position
+    from both sides and the continuity of velocity and acceleration (multiplied by
+    t_left, t_left^2 so only ratios appear); end position, velocity, acceleration.
+    Any N >= m is allowed here; :func:`spline_structure` requires N = m.
     """
-    degrees = _check_degrees(degrees)
     n = len(degrees)
     offsets = tuple(int(v) for v in np.concatenate([[0], np.cumsum([d + 1 for d in degrees])]))
-    size = offsets[-1]
-    a0 = np.zeros((size, size))
-    a1 = np.zeros((max(n - 1, 0), size, size))
+    size, rows = offsets[-1], n_conditions(n)
+    a0 = np.zeros((rows, size))
+    a1 = np.zeros((max(n - 1, 0), rows, size))
     a2 = np.zeros_like(a1)
-    select = np.zeros((size, n + 1))
+    select = np.zeros((rows, n + 1))
     row = 0
 
     def put(matrix, seg, coeffs):
@@ -186,11 +206,25 @@ def spline_structure(degrees=DEFAULT_DEGREES) -> SplineStructure:
         put(a0, last, derivative_row(degrees[last], order, 1.0))
         select[row, n] = 1.0 if order == 0 else 0.0
         row += 1
-    assert row == size
-    structure = SplineStructure(degrees, offsets, a0, a1, a2, select)
+    assert row == rows
     for array in (a0, a1, a2, select):
         array.setflags(write=False)
-    if np.linalg.cond(structure.matrix(np.ones((1, n)))[0]) > 1e12:
+    return SplineStructure(degrees, offsets, a0, a1, a2, select)
+
+
+@lru_cache(maxsize=32)
+def spline_structure(degrees=DEFAULT_DEGREES) -> SplineStructure:
+    """Return the constant structure of A(t), b for ``degrees`` (validated, cached).
+
+    Raises
+    ------
+    DegreeSequenceError
+        If the number of unknowns differs from the number of conditions, or A is
+        singular for this sequence.
+    """
+    degrees = _check_degrees(degrees)
+    structure = condition_rows(degrees)
+    if np.linalg.cond(structure.matrix(np.ones((1, len(degrees))))[0]) > 1e12:
         raise DegreeSequenceError(
             f"degree sequence {'-'.join(map(str, degrees))} counts right but its system is "
             "singular; use e.g. 4-3-3-4, 4-3-4 or 3-5-3"
@@ -453,6 +487,7 @@ def build_coefficient_function(degrees=DEFAULT_DEGREES, n_joints: int = 3):
 def symbolic_matrix(structure: SplineStructure, times):
     """Return A(t) as a CasADi expression (SX) of the (n,) symbolic segment times."""
     import casadi as ca
+
     matrix = ca.DM(structure.a0)
     for k in range(structure.n_segments - 1):
         ratio = times[k] / times[k + 1]
