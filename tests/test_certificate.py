@@ -75,14 +75,16 @@ def test_bernstein_hull_contains_the_polynomial():
 def test_joint_range_violation_is_exact_near_the_limits():
     rng = np.random.default_rng(11)
     limits = (-0.5, 0.5)
-    coefficients = rng.normal(scale=0.3, size=(50, 3, 5, 2))  # (B, P, D + 1, J)
+    coefficients = rng.normal(scale=0.15, size=(200, 3, 5, 2))  # (B, P, D + 1, J)
     violation = joint_range_violation(coefficients, limits)
-    s = np.linspace(0.0, 1.0, 100001)
+    s = np.linspace(0.0, 1.0, 20001)
     values = np.einsum("bpmj,ms->bpjs", coefficients, s[None, :] ** np.arange(5)[:, None])
     dense = np.maximum(-0.5 - values.min(axis=(1, 2, 3)), values.max(axis=(1, 2, 3)) - 0.5)
-    close = dense > -1e-3
-    assert np.allclose(violation[close], dense[close], atol=1e-8)
-    assert np.all(violation >= dense - 1e-9)  # elsewhere an upper bound
+    outside = dense > 0.0
+    assert 20 < outside.sum() < 180  # both kinds are exercised
+    assert np.allclose(violation[outside], dense[outside], atol=1e-8)
+    assert np.all(violation[~outside] <= 0.0)  # inside: a negative bound, same verdict
+    assert np.all(violation >= dense - 1e-9)  # never below the truth
 
 
 def test_certificate_agrees_with_the_batch_checker_on_the_paper_row():

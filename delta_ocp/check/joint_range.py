@@ -13,9 +13,9 @@ from math import comb
 
 import numpy as np
 
-from ..trajectory.polynomial import polynomial_extremes
+from ..trajectory.polynomial import companion_roots, derivative, horner
 
-__all__ = ["bernstein_matrix", "joint_range_violation"]
+__all__ = ["bernstein_matrix", "exact_extremes", "joint_range_violation"]
 
 
 @lru_cache(maxsize=16)
@@ -33,19 +33,50 @@ def joint_range_violation(coefficients: np.ndarray, joint_limits_rad) -> np.ndar
     """Return max over pieces and joints of the range excess / range width, shape (B,).
 
     ``coefficients`` (B, P, D + 1, J), normalised. Positive where some angle leaves
-    [lower, upper]; the value is exact wherever it is > -1e-3, and elsewhere an upper
-    bound from the Bernstein hull (still negative: the motion stays inside).
+    [lower, upper]. The value is exact wherever a piece's Bernstein hull crosses a
+    limit; elsewhere it is the hull's bound, which is negative (the motion provably
+    stays inside), so the verdict and every positive value are exact. The
+    certificate computes the exact extremes of every piece.
     """
     lower, upper = (float(v) for v in joint_limits_rad)
     width = upper - lower
     coefficients = np.asarray(coefficients, dtype=float)
-    degree = coefficients.shape[2] - 1
-    hull = np.einsum("im,bpmj->bpij", bernstein_matrix(degree), coefficients)
-    low, high = hull.min(axis=2), hull.max(axis=2)  # (B, P, J), bounds of the angle
-    excess = np.maximum(lower - low, high - upper) / width
-    close = excess > -1e-3
-    if np.any(close):
-        b, p, j = np.nonzero(close)
-        exact_low, exact_high = polynomial_extremes(coefficients[b, p, :, j])
-        excess[b, p, j] = np.maximum(lower - exact_low, exact_high - upper) / width
-    return excess.max(axis=(1, 2))
+    batch, pieces, size, joints = coefficients.shape
+    # Powers first, one column per polynomial: a free view of the condensed solve's
+    # output, and one small matrix product gives every Bernstein hull at once.
+    flat = coefficients.transpose(2, 0, 1, 3).reshape(size, -1)
+    hull = bernstein_matrix(size - 1) @ flat
+    excess = np.maximum(lower - hull.min(axis=0), hull.max(axis=0) - upper)
+    excess /= width
+    close = np.flatnonzero(excess > 0.0)  # only a hull that crosses a limit needs roots
+    if close.size:
+        exact_low, exact_high = exact_extremes(flat[:, close].T)
+        excess[close] = np.maximum(lower - exact_low, exact_high - upper) / width
+    return excess.reshape(batch, pieces * joints).max(axis=1)
+
+
+def exact_extremes(coeffs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Return (min, max) over s in [0, 1] of polynomials (K, D + 1), powers last.
+
+    Candidates are the end points and the real parts of the roots of p' (companion
+    eigenvalues) inside [0, 1], grouped by true degree so that zero-padded pieces
+    never meet a vanishing leading coefficient. A root found to ~1e-12 changes the
+    value at an extremum only to second order, so no polishing is needed; complex
+    roots add harmless interior candidates.
+    """
+    low = np.minimum(coeffs[:, 0], coeffs.sum(axis=1))
+    high = np.maximum(coeffs[:, 0], coeffs.sum(axis=1))
+    nonzero = coeffs != 0.0
+    degrees = np.where(nonzero.any(axis=1), coeffs.shape[1] - 1 - np.argmax(nonzero[:, ::-1], 1), 0)
+    for degree in np.unique(degrees[degrees >= 2]):
+        rows = np.flatnonzero(degrees == degree)
+        polys = coeffs[rows, : degree + 1]
+        slope = derivative(polys)  # (k, degree), its leading coefficient is non-zero
+        if degree == 2:
+            roots = -slope[:, :1] / slope[:, 1:2]
+        else:
+            roots = np.real(companion_roots(slope, slope[:, -1]))
+        values = horner(polys, np.clip(roots, 0.0, 1.0))
+        low[rows] = np.minimum(low[rows], values.min(axis=1))
+        high[rows] = np.maximum(high[rows], values.max(axis=1))
+    return low, high
