@@ -16,7 +16,7 @@ from .robot.kinematics import inverse_kinematics
 from .tasks.gate_path import PAPER_KEY_POINTS_MM
 from .trajectory.family import SplineFamily, spline_family
 from .trajectory.spline import JointSpline, fit_spline, validate_segment_times
-from .trajectory.spline_system import DEFAULT_DEGREES
+from .trajectory.spline_system import DEFAULT_DEGREES, prepare_knots
 
 __all__ = ["SegmentTimeProblem", "SwarmEvaluation", "paper_problem"]
 
@@ -59,6 +59,7 @@ class SegmentTimeProblem:
     degrees: tuple[int, ...] = DEFAULT_DEGREES
     geometry: DeltaGeometry = PAPER_GEOMETRY
     knots_rad: np.ndarray = field(init=False, repr=False)
+    _prepared_knots: object = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         structure = spline_family(self.degrees)
@@ -84,6 +85,8 @@ class SegmentTimeProblem:
         object.__setattr__(self, "key_points_mm", points)
         object.__setattr__(self, "time_bounds_s", (lower, upper))
         object.__setattr__(self, "knots_rad", knots)
+        prepared = prepare_knots(knots, structure.degrees) if structure.n_free == 0 else knots
+        object.__setattr__(self, "_prepared_knots", prepared)
 
     @property
     def family(self) -> SplineFamily:
@@ -117,7 +120,7 @@ class SegmentTimeProblem:
         (max_violation <= 0). The verdict reported for an answer is :meth:`certify`'s.
         """
         times = validate_segment_times(segment_times_s, self.n_segments)
-        coefficients = self.family.coefficients(times, self.knots_rad)
+        coefficients = self.family.coefficients(times, self._prepared_knots)
         peaks = exact_peaks(coefficients, times)
         range_violation = joint_range_violation(coefficients, self.geometry.joint_limits_rad)
         check = check_limits(peaks, self.limits, joint_range_violation=range_violation)

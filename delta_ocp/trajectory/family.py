@@ -78,14 +78,15 @@ class SplineFamily:
         """Return normalised coefficients (B, n, D + 1, J) meeting every condition.
 
         ``free`` (B, n_free, J) are the null-space coordinates z (None: z = 0, the
-        minimum-norm member). Square families ignore it (and reject a non-empty one).
+        minimum-norm member). Square families reject a non-empty one and accept
+        :class:`~delta_ocp.trajectory.spline_system.PreparedKnots` as ``knots_rad``.
         """
         times = np.atleast_2d(np.asarray(segment_times_s, dtype=float))
-        knots = np.asarray(knots_rad, dtype=float)
         if self.n_free == 0:
             if free is not None and np.size(free):
                 raise DegreeSequenceError(f"family {self.name} has no free coefficients")
-            return solve_coefficients(times, knots, self.degrees)
+            return solve_coefficients(times, knots_rad, self.degrees)  # may be PreparedKnots
+        knots = np.asarray(knots_rad, dtype=float)
         pinv, basis = self.null_space(times)
         flat = pinv @ (self.structure.select @ knots)  # (B, N, J)
         if free is not None:

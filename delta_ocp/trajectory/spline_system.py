@@ -31,7 +31,7 @@ costs a few dozen small NumPy operations instead of a batched 18 x 18 LU.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import cached_property, lru_cache
 
 import numpy as np
@@ -240,7 +240,8 @@ def solve_coefficients(
     Parameters
     ----------
     segment_times_s : array_like, shape (B, n) or (n,), all > 0
-    knots_rad : array_like, shape (n + 1, J); J joints share one factorisation of A.
+    knots_rad : array_like, shape (n + 1, J), or :class:`PreparedKnots`; J joints share
+        one factorisation of A.
     degrees : sequence of int, length n
     method : {"auto", "condensed", "lu"}
         ``"lu"`` solves the stacked system A(t) a = b (the reference);
@@ -259,6 +260,11 @@ def solve_coefficients(
         raise ValueError(f"method must be one of {SOLVE_METHODS}, got {method!r}")
     structure = spline_structure(tuple(degrees))
     times = np.atleast_2d(np.asarray(segment_times_s, dtype=float))
+    constants = None
+    if isinstance(knots_rad, PreparedKnots):
+        if knots_rad.degrees != structure.degrees:
+            raise ValueError(f"knots prepared for {knots_rad.degrees}, not {structure.degrees}")
+        knots_rad, constants = knots_rad.knots_rad, knots_rad.constants
     knots = np.asarray(knots_rad, dtype=float)
     plan = structure.condensed
     if method == "condensed" and plan is None:
@@ -267,7 +273,7 @@ def solve_coefficients(
             f"{'-'.join(map(str, structure.degrees))}; use method='lu'"
         )
     if method != "lu" and plan is not None:
-        return _solve_condensed(plan, times, knots)
+        return _solve_condensed(plan, times, knots, constants)
     rhs = structure.select @ knots  # (N, J)
     flat = np.linalg.solve(
         structure.matrix(times), np.broadcast_to(rhs, (times.shape[0], *rhs.shape))
@@ -303,7 +309,6 @@ class _CondensedPlan:
     numerator: np.ndarray
     denominator: np.ndarray
     reverse: np.ndarray
-    knot_cache: dict = field(default_factory=dict, compare=False, repr=False)
 
 
 def _condensed_plan(degrees: tuple[int, ...]) -> _CondensedPlan | None:
@@ -360,14 +365,11 @@ def _condensed_plan(degrees: tuple[int, ...]) -> _CondensedPlan | None:
 def _knot_constants(plan: _CondensedPlan, knots: np.ndarray) -> tuple[np.ndarray, ...]:
     """Return (rise (n, J), start positions (n, J), drive (n, 2, J + 2)) for these knots.
 
-    Cached: a PSO run solves thousands of swarms through the same knots.
+    A problem computes these once (:func:`prepare_knots`): a PSO run solves
+    thousands of swarms through the same knots.
     """
     if knots.shape[0] != plan.n_segments + 1 or knots.ndim != 2:
         raise ValueError(f"knots_rad must have shape ({plan.n_segments + 1}, J), got {knots.shape}")
-    key = (knots.shape, knots.tobytes())
-    cached = plan.knot_cache.get(key)
-    if cached is not None:
-        return cached
     meet, joints = plan.meet, knots.shape[1]
     # Rise and start position of each segment in the direction it is swept.
     rise = (knots[1:] - knots[:-1]) * plan.direction[:, None]
@@ -378,21 +380,42 @@ def _knot_constants(plan: _CondensedPlan, knots: np.ndarray) -> tuple[np.ndarray
     drive = np.empty((plan.n_segments, 2, joints + 2))
     drive[:, :, :joints] = rise[:, None, :] * _END_POSITION_DRIVE
     drive[:, :, joints:] = plan.drive
-    cached = (rise, start, drive)
-    for array in cached:
+    constants = (rise, start, drive)
+    for array in constants:
         array.setflags(write=False)
-    if len(plan.knot_cache) >= 16:
-        plan.knot_cache.clear()
-    plan.knot_cache[key] = cached
-    return cached
+    return constants
 
 
-def _solve_condensed(plan: _CondensedPlan, times: np.ndarray, knots: np.ndarray) -> np.ndarray:
+@dataclass(frozen=True)
+class PreparedKnots:
+    """Knots (n + 1, J) with the condensed solve's constants computed once.
+
+    Pass it as ``knots_rad`` to :func:`solve_coefficients`; an explicit object
+    instead of a hidden cache, so nothing global changes under threads or processes.
+    """
+
+    knots_rad: np.ndarray
+    degrees: tuple[int, ...]
+    constants: tuple[np.ndarray, ...] | None
+
+
+def prepare_knots(knots_rad, degrees=DEFAULT_DEGREES) -> PreparedKnots:
+    """Return the knots with their condensed-solve constants (None if the solve is LU)."""
+    knots = np.array(knots_rad, dtype=float)
+    knots.setflags(write=False)
+    plan = spline_structure(tuple(degrees)).condensed
+    constants = None if plan is None else _knot_constants(plan, knots)
+    return PreparedKnots(knots, tuple(int(d) for d in degrees), constants)
+
+
+def _solve_condensed(
+    plan: _CondensedPlan, times: np.ndarray, knots: np.ndarray, constants=None
+) -> np.ndarray:
     """Return (B, n, D + 1, J) coefficients by segment-wise elimination (see module doc)."""
     batch, n, joints, meet = times.shape[0], plan.n_segments, knots.shape[1], plan.meet
     if times.ndim != 2 or times.shape[1] != n:
         raise ValueError(f"segment_times_s must have shape (B, {n}), got {times.shape}")
-    rise, start_position, drive = _knot_constants(plan, knots)
+    rise, start_position, drive = constants or _knot_constants(plan, knots)
     # The next segment's (c1, c2) = (v t, a t^2 / 2) come from this one's q'(1) / t_k and
     # q''(1) / t_k^2: its normalised end derivatives scaled by (r, r^2 / 2), r = t_to / t_from.
     ratio = times[:, plan.numerator] / times[:, plan.denominator]
