@@ -58,8 +58,10 @@ import math
 import numbers
 import re
 import tomllib
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from types import MappingProxyType
 
 import numpy as np
 
@@ -184,6 +186,9 @@ class ExperimentConfig:
     solvers: tuple[SolverConfig, ...]
     plots: bool = True
     source_text: str = dataclasses.field(default="", repr=False, compare=False)
+    problems: Mapping[str, SegmentTimeProblem] = dataclasses.field(
+        default_factory=dict, repr=False, compare=False
+    )
 
     @property
     def cases(self) -> tuple[Case, ...]:
@@ -206,13 +211,9 @@ class ExperimentConfig:
         """Return the :class:`SegmentTimeProblem` of a case (or case id)."""
         if isinstance(case, str):
             case = self.case(case)
-        return SegmentTimeProblem(
-            key_points_mm=np.array(case.task.points_mm, dtype=float),
-            limits=case.limits.kinematic_limits(),
-            time_bounds_s=case.limits.segment_time_bounds_s,
-            degrees=case.task.degrees,
-            geometry=self.robot.geometry(),
-        )
+        if case.id in self.problems:  # built once, when the config was parsed
+            return self.problems[case.id]
+        return build_problem(self.robot, case)
 
     def solver(self, name: str) -> SolverConfig:
         """Return the configuration of solver ``name``."""
@@ -220,6 +221,17 @@ class ExperimentConfig:
             if solver.name == name:
                 return solver
         raise ConfigError(f"solver {name!r} is not configured")
+
+
+def build_problem(robot: RobotConfig, case: Case) -> SegmentTimeProblem:
+    """Return the :class:`SegmentTimeProblem` of a case (IK of every key point)."""
+    return SegmentTimeProblem(
+        key_points_mm=np.array(case.task.points_mm, dtype=float),
+        limits=case.limits.kinematic_limits(),
+        time_bounds_s=case.limits.segment_time_bounds_s,
+        degrees=case.task.degrees,
+        geometry=robot.geometry(),
+    )
 
 
 # --- parsing ---------------------------------------------------------------------------------
@@ -258,9 +270,11 @@ def parse_config(text: str) -> ExperimentConfig:
     limits = _limit_sets(data)
     solvers = _solvers(data["solvers"])
     config = ExperimentConfig(name, robot, tasks, limits, solvers, plots, text)
-    for case in config.cases:
-        _wrap(f"case {case.id}", lambda case=case: config.problem(case))
-    return config
+    problems = {
+        case.id: _wrap(f"case {case.id}", lambda case=case: build_problem(robot, case))
+        for case in config.cases
+    }
+    return dataclasses.replace(config, problems=MappingProxyType(problems))
 
 
 def _check_keys(where, table, *, required, allowed, either=False) -> None:
