@@ -1,6 +1,6 @@
 """Wall time of IPOPT segment-time solves: one-time build cost, then certified solves.
 
-Run: /work/venv/bin/python benchmarks/bench_ipopt.py [--repeats 30]
+Run: python benchmarks/bench_ipopt.py [--repeats 30]
 Prints the build cost per problem shape and the median wall time of one certified
 solve (solver already built), single start (upper bounds) and multi-start (+3 random).
 """

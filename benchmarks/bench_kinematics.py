@@ -1,6 +1,6 @@
 """Numeric IK / FK throughput vs CasADi Function evaluation.
 
-Run: ``/work/venv/bin/python benchmarks/bench_kinematics.py``. Target: numeric IK
+Run: ``python benchmarks/bench_kinematics.py``. Target: numeric IK
 >= 2 million points/s at N = 10^6.
 """
 

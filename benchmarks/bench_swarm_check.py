@@ -1,6 +1,6 @@
 """Batched coefficient solve + exact peak check: LU vs condensed, B = 1 .. 2000.
 
-Run: ``/work/venv/bin/python benchmarks/bench_swarm_check.py``. Target: solve + exact
+Run: ``python benchmarks/bench_swarm_check.py``. Target: solve + exact
 peaks for one swarm of 20 time vectors <= 100 µs (a 200-iteration PSO run <= 50 ms).
 """
 

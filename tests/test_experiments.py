@@ -152,7 +152,7 @@ def test_paper_tables_in_outputs(smoke_config, tmp_path):
     paper_rows = [r for r in table3 if r["source"].startswith("paper run")]
     assert len(paper_rows) == 2 * 5
     best = next(r for r in paper_rows if r["source"] == "paper run 1" and r["case"] == "task0-v10")
-    # paper-notes.md: the best row peaks at 10.0097 rad/s, a 0.097 % violation of 10 rad/s.
+    # docs/paper.md: the best row peaks at 10.0097 rad/s, a 0.097 % violation of 10 rad/s.
     assert float(best["max_velocity_rad_s"]) == pytest.approx(10.0097, abs=5e-4)
     assert float(best["max_violation"]) > 0.0 and best["feasible"] == "False"
 
@@ -317,7 +317,7 @@ def test_check_reports_the_paper_rows_violation(capsys):
     assert code == 0
     text = capsys.readouterr().out
     violation = float(re.search(r"max_violation = (\S+)", text).group(1))
-    # paper-notes.md: 10.0097 rad/s against 10 rad/s is a violation of 9.7e-4.
+    # docs/paper.md: 10.0097 rad/s against 10 rad/s is a violation of 9.7e-4.
     assert violation == pytest.approx(9.7e-4, abs=5e-5)
     assert "INFEASIBLE" in text
     # 4 segments x 3 joints of per-joint peaks are listed.

@@ -25,7 +25,7 @@ def problem():
     return paper_problem(max_acceleration_rad_s2=500.0)
 
 
-def test_paper_problem_reads_the_notes(problem):
+def test_paper_problem_reads_the_paper_as_docs_paper_md(problem):
     assert problem.degrees == (4, 3, 3, 4)
     assert problem.time_bounds_s == (0.05, 0.1)
     np.testing.assert_array_equal(problem.lower_bounds_s, [0.05] * 4)
