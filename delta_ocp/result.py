@@ -58,6 +58,12 @@ class RawSolution:
     failed: bool = False
 
     @classmethod
+    def from_segment_times(cls, problem, segment_times_s, **records) -> RawSolution:
+        """Return the raw answer of a segment-time solver: the problem's spline at these times."""
+        times = np.array(segment_times_s, dtype=float)
+        return cls(problem.spline(times), times, times, **records)
+
+    @classmethod
     def failure(cls, message: str, **records) -> RawSolution:
         """Return the raw answer of a solver that produced no motion."""
         return cls(trajectory=None, x=np.array([np.nan]), message=message, failed=True, **records)

@@ -96,10 +96,9 @@ def solve(problem: SegmentTimeProblem, options: IPOPTOptions, seed: int) -> RawS
     solved = np.all(np.isfinite(times)) and np.all(times > 0.0)
     if result.status is SolverStatus.SOLVER_ERROR or not solved:
         return RawSolution.failure(result.message, history=result.history, info=result.info)
-    return RawSolution(
-        trajectory=problem.spline(times),
-        x=times,
-        segment_times_s=times,
+    return RawSolution.from_segment_times(
+        problem,
+        times,
         nit=result.nit,
         nfev=result.nfev,
         message=result.message,

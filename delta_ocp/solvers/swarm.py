@@ -8,6 +8,7 @@ checker says so; the reported verdict is the registry's certificate.
 from __future__ import annotations
 
 import dataclasses
+from functools import partial
 
 import numpy as np
 
@@ -15,8 +16,9 @@ import pso
 
 from ..problem import SegmentTimeProblem
 from ..result import OptimizationResult, RawSolution
+from .registry import SolverSpec
 
-__all__ = ["PSO_ALIASES", "solve_pso", "solve_swarm", "swarm_objective"]
+__all__ = ["PSO_ALIASES", "solve_pso", "solve_swarm", "swarm_objective", "swarm_spec"]
 
 #: Config spellings of PSOOptions fields.
 PSO_ALIASES = {"particles": "n_particles", "iterations": "n_iterations"}
@@ -48,11 +50,9 @@ def solve_swarm(
         options=options,
         seed=seed,
     )
-    times = np.array(run.x, dtype=float)
-    return RawSolution(
-        trajectory=problem.spline(times),
-        x=times,
-        segment_times_s=times,
+    return RawSolution.from_segment_times(
+        problem,
+        run.x,
         nit=run.nit,
         nfev=run.nfev,
         message=run.message,
@@ -62,6 +62,18 @@ def solve_swarm(
             "feasible_fraction": run.history_feasible_fraction,
         },
         info={"options": dataclasses.asdict(run.options)},
+    )
+
+
+def swarm_spec(name: str, label: str, variant: str) -> SolverSpec:
+    """Return the registry entry of a ``pso`` variant (options: :class:`pso.PSOOptions`)."""
+    return SolverSpec(
+        name=name,
+        label=label,
+        options_type=pso.PSOOptions,
+        solve=partial(solve_swarm, variant=variant),
+        aliases=PSO_ALIASES,
+        convergence_key="best_fitness",
     )
 
 
