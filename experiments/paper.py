@@ -6,6 +6,8 @@ results are compared against.
 
 from __future__ import annotations
 
+import numpy as np
+
 #: Table 2: key point (path order h0, h1, h4, h2, h3) -> (x, y, z) mm and joint angles, deg.
 TABLE2 = (
     ("h0", (-400.0, -300.0, 750.0), (45.79, 17.36, -35.15)),
@@ -35,3 +37,13 @@ EXAMPLE_SEGMENT_TIME_S = 0.5
 
 #: Fig. 4 / Fig. 9: the peak height (max z) the paper reports for the 4-3-4 path, mm.
 REPORTED_434_PEAK_HEIGHT_MM = 930.0
+
+#: Fig. 9's 4-3-4 path: the paper's key points without the added mid point h4.
+PATH_434_POINT_INDICES = (0, 1, 3, 4)
+
+
+def is_paper_task(points_mm) -> bool:
+    """True when ``points_mm`` are the paper's five key points in its path order."""
+    points = np.asarray(points_mm, dtype=float)
+    reference = np.array([point for _, point, _ in TABLE2])
+    return points.shape == reference.shape and bool(np.allclose(points, reference))

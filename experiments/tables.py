@@ -89,12 +89,6 @@ def summary_table(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _is_paper_task(case: Case) -> bool:
-    points = np.array(case.task.points_mm)
-    reference = np.array([p for _, p, _ in paper.TABLE2])
-    return points.shape == reference.shape and np.allclose(points, reference)
-
-
 def table2(config: ExperimentConfig) -> pd.DataFrame:
     """Return the key points' joint angles (deg), beside Table 2 where a point is the paper's."""
     geometry = config.robot.geometry()
@@ -143,7 +137,7 @@ def table3(config: ExperimentConfig, runs: pd.DataFrame) -> pd.DataFrame:
     """Return, per paper-task case, Table 3's rows checked exactly beside our best/median runs."""
     rows = []
     for case in config.cases:
-        if not _is_paper_task(case):
+        if not paper.is_paper_task(case.task.points_mm):
             continue
         problem = config.problem(case)
         t_columns = [f"t_{k + 1}" for k in range(problem.n_segments)]
@@ -193,7 +187,7 @@ def reduction_table(config: ExperimentConfig, runs: pd.DataFrame) -> pd.DataFram
                 }
             )
 
-        if _is_paper_task(case):
+        if paper.is_paper_task(case.task.points_mm):
             add("paper best (Table 3, reported 34.23 %)", paper.TABLE3[0][1])
         feasible = case_runs[case_runs["feasible"]]
         if len(feasible):
