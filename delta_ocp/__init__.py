@@ -34,6 +34,7 @@ _EXPORTS = {
     "UnreachablePointError": "errors",
     "DeltaGeometry": "robot.geometry",
     "PAPER_GEOMETRY": "robot.geometry",
+    "PAPER_ASSEMBLY": "robot.kinematics",
     "PAPER_BRANCH": "robot.kinematics",
     "forward_kinematics": "robot.kinematics",
     "inverse_kinematics": "robot.kinematics",

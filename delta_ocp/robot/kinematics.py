@@ -15,6 +15,7 @@ from ..errors import DeltaOCPError, JointLimitError, SingularityError, Unreachab
 from .geometry import PAPER_GEOMETRY, DeltaGeometry
 
 __all__ = [
+    "PAPER_ASSEMBLY",
     "PAPER_BRANCH",
     "forward_kinematics",
     "inverse_kinematics",
@@ -25,6 +26,17 @@ __all__ = [
 #: Sign of the square root in the half-angle solution. +1 is the "elbow out"
 #: assembly and is the one that reproduces the paper's Table 2.
 PAPER_BRANCH = +1
+
+#: Assembly mode: +1 puts the effector on the +z side of the plane through the three
+#: shifted elbows (away from the base), the mode the paper's robot works in; -1 is its
+#: mirror image in that plane. A robot cannot change mode without crossing a parallel
+#: singularity, and IK cannot tell the two apart (both give the same joint angles), so
+#: FK and IK both take it and IK rejects a point that only the other mode reaches.
+PAPER_ASSEMBLY = +1
+
+#: Relative tolerance (of the robot's size) under which FK's sphere centres count as
+#: coincident or collinear, and a point as lying in the elbows' plane (either mode).
+_DEGENERATE_TOLERANCE = 1e-9
 
 #: Jacobians whose condition number exceeds this are reported as singular.
 SINGULAR_CONDITION_NUMBER = 1e8
@@ -66,6 +78,7 @@ def inverse_kinematics(
     *,
     branch: int = PAPER_BRANCH,
     check_limits: bool = True,
+    assembly: int | None = PAPER_ASSEMBLY,
 ) -> np.ndarray:
     """Return the joint angles in radians, shape (N, 3) (or (3,) for one point).
 
@@ -80,22 +93,30 @@ def inverse_kinematics(
         Raise :class:`JointLimitError` for an angle outside ``geometry.joint_limits_rad``.
         With False the angles are returned as they are; flag them with
         :func:`joint_limit_violations`.
+    assembly : {+1, -1} or None
+        Assembly mode the point must be reached in (see :data:`PAPER_ASSEMBLY`); None
+        accepts either.
 
     Raises
     ------
     UnreachablePointError
-        When an arm has no real root, naming the point and the arm.
+        When an arm has no real root, or the point lies only in the other assembly
+        mode, naming the point (and the arm).
     """
     if branch not in (1, -1):
         raise DeltaOCPError(f"branch must be +1 or -1, got {branch!r}")
+    _check_assembly(assembly)
     points, single = _as_triples("points_mm", points_mm)
+    _raise_beyond_reach(points, geometry)
     x, y, z = points.T
     angles = np.empty_like(points)
     for arm, phi in enumerate(geometry.arm_angles_rad):
         a, b, c = arm_frame_coefficients(x, y, z, geometry, phi, np.cos, np.sin)
         discriminant = a * a + b * b - c * c
-        if np.any(discriminant < 0.0):
-            bad = int(np.argmax(discriminant < 0.0))
+        # "not >= 0" also catches a NaN, so no point can slip through unsolved.
+        unreachable = ~(discriminant >= 0.0)
+        if np.any(unreachable):
+            bad = int(np.argmax(unreachable))
             # c > 0 means the rod is longer than any elbow-wrist distance: too close.
             where = "too close to" if c[bad] > 0.0 else "too far from"
             raise UnreachablePointError(
@@ -104,9 +125,52 @@ def inverse_kinematics(
                 f"{geometry.lower_arm_mm:g} mm lower arm"
             )
         angles[:, arm] = half_angle_root(a, b, c, np.sqrt(discriminant), branch)
+    if assembly is not None:
+        _raise_on_assembly(points, angles, geometry, assembly)
     if check_limits:
         _raise_on_limits(angles, geometry)
     return angles[0] if single else angles
+
+
+def reach_mm(geometry: DeltaGeometry) -> float:
+    """Return an upper bound of |p| over every reachable point: R + L1 + L2 + r."""
+    return (
+        geometry.base_radius_mm
+        + geometry.upper_arm_mm
+        + geometry.lower_arm_mm
+        + geometry.effector_radius_mm
+    )
+
+
+def _raise_beyond_reach(points: np.ndarray, geometry: DeltaGeometry) -> None:
+    # Checked before any product: squares of coordinates near 1e154 overflow to inf and
+    # the discriminant becomes inf - inf = NaN. max |coordinate| cannot overflow.
+    beyond = np.max(np.abs(points), axis=1) > reach_mm(geometry)
+    if np.any(beyond):
+        bad = int(np.argmax(beyond))
+        raise UnreachablePointError(
+            f"point {points[bad].tolist()} mm is unreachable: it is farther than "
+            f"{reach_mm(geometry):g} mm (R + L1 + L2 + r) from the base centre"
+        )
+
+
+def _check_assembly(assembly) -> None:
+    if assembly not in (1, -1, None):
+        raise DeltaOCPError(f"assembly must be +1, -1 or None, got {assembly!r}")
+
+
+def _raise_on_assembly(points, angles, geometry: DeltaGeometry, assembly: int) -> None:
+    # A point in the elbows' plane (or with degenerate elbows) is in both modes.
+    centres, normal, _ = _elbow_plane(angles, geometry)
+    side = np.einsum("ij,ij->i", points - centres[:, 0], normal)
+    wrong = assembly * side < -_DEGENERATE_TOLERANCE * reach_mm(geometry)
+    if np.any(wrong):
+        bad = int(np.argmax(wrong))
+        other = "base side" if assembly > 0 else "far side"
+        raise UnreachablePointError(
+            f"point {points[bad].tolist()} mm is unreachable in assembly mode {assembly:+d}: "
+            f"it lies on the {other} of the elbows' plane (only the mirror assembly reaches it)"
+        )
 
 
 def half_angle_root(a, b, c, sqrt_disc, branch: int):
@@ -153,24 +217,59 @@ def elbow_centres_mm(angles_rad: np.ndarray, geometry: DeltaGeometry) -> np.ndar
     return np.stack([radial * np.cos(phi), radial * np.sin(phi), height], axis=-1)
 
 
-def forward_kinematics(angles_rad, geometry: DeltaGeometry = PAPER_GEOMETRY) -> np.ndarray:
+def _elbow_plane(angles: np.ndarray, geometry: DeltaGeometry):
+    """Return (centres, unit normal towards +z, degenerate mask) of the shifted elbows.
+
+    ``degenerate`` marks collinear centres (|normal| is twice their triangle's area):
+    there the three spheres meet in a circle or not at all and FK has no isolated
+    solution; the normal of such rows is 0.
+    """
+    centres = elbow_centres_mm(angles, geometry)
+    normal = np.cross(centres[:, 1] - centres[:, 0], centres[:, 2] - centres[:, 0])
+    length = np.linalg.norm(normal, axis=1)
+    degenerate = length <= _DEGENERATE_TOLERANCE * reach_mm(geometry) ** 2
+    normal = normal / np.where(degenerate, np.inf, length)[:, None]
+    # Orient towards +z; a vertical plane (z component 0) cannot occur inside the joint
+    # range of a validated geometry (the elbows' projections are never collinear).
+    normal = np.where(normal[:, 2:3] < 0.0, -normal, normal)
+    return centres, normal, degenerate
+
+
+def forward_kinematics(
+    angles_rad, geometry: DeltaGeometry = PAPER_GEOMETRY, *, assembly: int = PAPER_ASSEMBLY
+) -> np.ndarray:
     """Return the effector-centre position in mm, shape (N, 3) (or (3,) for one set).
 
     Closed form: intersection of the three spheres of radius L2 about the shifted
-    elbows, keeping the root on the effector side (the larger z).
+    elbows. The two intersections are mirror images in the elbows' plane; ``assembly``
+    (+1, the paper's: the +z side, away from the base) picks one, the same mode that
+    :func:`inverse_kinematics` accepts by default, so FK(IK(p)) = p.
+
+    Raises
+    ------
+    UnreachablePointError
+        When the spheres do not meet (no assembly closes).
+    SingularityError
+        When the sphere centres are collinear (FK has no isolated solution).
     """
+    if assembly not in (1, -1):
+        raise DeltaOCPError(f"assembly must be +1 or -1, got {assembly!r}")
     angles, single = _as_triples("angles_rad", angles_rad)
-    centres = elbow_centres_mm(angles, geometry)
+    centres, normal, degenerate = _elbow_plane(angles, geometry)
+    if np.any(degenerate):
+        bad = int(np.argmax(degenerate))
+        raise SingularityError(
+            f"joint angles {np.degrees(angles[bad]).round(6).tolist()} deg put the three "
+            "shifted elbows on one line: forward kinematics is undefined there"
+        )
     p1, p2, p3 = centres[:, 0], centres[:, 1], centres[:, 2]
     d12 = p2 - p1
     dist = np.linalg.norm(d12, axis=1)
     ex = d12 / dist[:, None]
     d13 = p3 - p1
     i = np.einsum("ij,ij->i", ex, d13)
-    ey_raw = d13 - i[:, None] * ex
-    j = np.linalg.norm(ey_raw, axis=1)
-    ey = ey_raw / j[:, None]
-    ez = np.cross(ex, ey)
+    ey = np.cross(normal, ex)  # in-plane, towards p3's side of the p1-p2 line
+    j = np.einsum("ij,ij->i", ey, d13)
     # Equal sphere radii make the radical-plane coordinates simple.
     u = dist / 2.0
     v = (i * i + j * j - 2.0 * i * u) / (2.0 * j)
@@ -181,14 +280,14 @@ def forward_kinematics(angles_rad, geometry: DeltaGeometry = PAPER_GEOMETRY) -> 
             f"joint angles {np.degrees(angles[bad]).round(6).tolist()} deg close no assembly: "
             "the three lower-arm spheres do not meet"
         )
-    w = np.sqrt(w_squared)
-    # Keep the intersection farther along +z (the effector side).
-    w = np.where(ez[:, 2] >= 0.0, w, -w)
-    points = p1 + u[:, None] * ex + v[:, None] * ey + w[:, None] * ez
+    w = assembly * np.sqrt(w_squared)
+    points = p1 + u[:, None] * ex + v[:, None] * ey + w[:, None] * normal
     return points[0] if single else points
 
 
-def jacobian(angles_rad, geometry: DeltaGeometry = PAPER_GEOMETRY) -> np.ndarray:
+def jacobian(
+    angles_rad, geometry: DeltaGeometry = PAPER_GEOMETRY, *, assembly: int = PAPER_ASSEMBLY
+) -> np.ndarray:
     """Return J (mm/rad), shape (N, 3, 3), with Cartesian velocity = J @ joint rates.
 
     From the loop closures |p - C_i(theta_i)|^2 = L2^2: ``J_p p_dot + J_theta theta_dot = 0``
@@ -196,7 +295,7 @@ def jacobian(angles_rad, geometry: DeltaGeometry = PAPER_GEOMETRY) -> np.ndarray
     singularity) or J_theta (serial singularity) is numerically singular.
     """
     angles = np.atleast_2d(np.asarray(angles_rad, dtype=float))
-    points = forward_kinematics(angles, geometry)
+    points = forward_kinematics(angles, geometry, assembly=assembly)
     centres = elbow_centres_mm(angles, geometry)
     rods = points[:, None, :] - centres  # (N, arm, xyz)
     l1 = geometry.upper_arm_mm

@@ -6,7 +6,7 @@ import casadi as ca
 
 from ..errors import DeltaOCPError
 from .geometry import PAPER_GEOMETRY, DeltaGeometry
-from .kinematics import PAPER_BRANCH, arm_frame_coefficients
+from .kinematics import PAPER_ASSEMBLY, PAPER_BRANCH, arm_frame_coefficients
 
 __all__ = ["build_fk_function", "build_ik_function"]
 
@@ -38,11 +38,16 @@ def build_ik_function(
     )
 
 
-def build_fk_function(geometry: DeltaGeometry = PAPER_GEOMETRY) -> ca.Function:
+def build_fk_function(
+    geometry: DeltaGeometry = PAPER_GEOMETRY, *, assembly: int = PAPER_ASSEMBLY
+) -> ca.Function:
     """Return ``forward_kinematics(angles_rad[3]) -> point_mm[3]`` as a CasADi Function.
 
-    Closed-form three-sphere intersection, effector-side root, as the numeric one.
+    Closed-form three-sphere intersection on the ``assembly`` side of the elbows' plane,
+    as the numeric one (degenerate poses give NaN here, as in any symbolic expression).
     """
+    if assembly not in (1, -1):
+        raise DeltaOCPError(f"assembly must be +1 or -1, got {assembly!r}")
     angles = ca.SX.sym("angles_rad", 3)
     l1 = geometry.upper_arm_mm
     centres = []
@@ -56,14 +61,14 @@ def build_fk_function(geometry: DeltaGeometry = PAPER_GEOMETRY) -> ca.Function:
     dist = ca.norm_2(d12)
     ex = d12 / dist
     d13 = p3 - p1
+    normal = ca.cross(d12, d13)
+    normal = normal / ca.norm_2(normal)
+    normal = ca.if_else(normal[2] < 0, -normal, normal)  # the +z side, as the numeric FK
+    ey = ca.cross(normal, ex)
     i = ca.dot(ex, d13)
-    ey_raw = d13 - i * ex
-    j = ca.norm_2(ey_raw)
-    ey = ey_raw / j
-    ez = ca.cross(ex, ey)
+    j = ca.dot(ey, d13)
     u = dist / 2.0
     v = (i * i + j * j - 2.0 * i * u) / (2.0 * j)
-    w = ca.sqrt(geometry.lower_arm_mm**2 - u * u - v * v)
-    w = ca.if_else(ez[2] >= 0, w, -w)
-    point = p1 + u * ex + v * ey + w * ez
+    w = assembly * ca.sqrt(geometry.lower_arm_mm**2 - u * u - v * v)
+    point = p1 + u * ex + v * ey + w * normal
     return ca.Function("forward_kinematics", [angles], [point], ["angles_rad"], ["point_mm"])
