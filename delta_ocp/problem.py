@@ -17,7 +17,20 @@ from .tasks.gate_path import PAPER_KEY_POINTS_MM
 from .trajectory.spline import JointSpline, fit_spline, validate_segment_times
 from .trajectory.spline_system import DEFAULT_DEGREES, solve_coefficients, spline_structure
 
-__all__ = ["SegmentTimeProblem", "SwarmEvaluation", "paper_problem"]
+__all__ = [
+    "MAX_SEGMENT_TIME_S",
+    "MIN_SEGMENT_TIME_S",
+    "SegmentTimeProblem",
+    "SwarmEvaluation",
+    "paper_problem",
+    "validate_time_bounds",
+]
+
+#: Validated range of a segment time and of the time bounds, s (1 ms to 1000 s). Inside it
+#: the spline system stays solvable and every peak (jerk ~ angle / t^3 <= ~1e11 rad/s^3)
+#: and total time stays finite; 1e-300 s makes the system singular, 1e308 s sums to inf.
+MIN_SEGMENT_TIME_S = 1e-3
+MAX_SEGMENT_TIME_S = 1e3
 
 
 @dataclass(frozen=True)
@@ -69,13 +82,7 @@ class SegmentTimeProblem:
                 f"{'-'.join(map(str, structure.degrees))}, got {points.shape}"
             )
         knots = inverse_kinematics(points, self.geometry)  # raises on unreachable / limits
-        lower, upper = (float(v) for v in self.time_bounds_s)
-        if not (np.isfinite(lower) and lower > 0.0):
-            raise DeltaOCPError(f"time_bounds_s lower must be finite and > 0, got {lower!r}")
-        if not (np.isfinite(upper) and upper > lower):
-            raise DeltaOCPError(
-                f"time_bounds_s upper must be finite and > lower ({lower:g}), got {upper!r}"
-            )
+        lower, upper = validate_time_bounds(self.time_bounds_s)
         if not isinstance(self.limits, KinematicLimits):
             raise DeltaOCPError(f"limits must be a KinematicLimits, got {type(self.limits)}")
         for array in (points, knots):
@@ -83,6 +90,26 @@ class SegmentTimeProblem:
         object.__setattr__(self, "key_points_mm", points)
         object.__setattr__(self, "time_bounds_s", (lower, upper))
         object.__setattr__(self, "knots_rad", knots)
+
+    def validate_times(self, segment_times_s) -> np.ndarray:
+        """Return user-given times as a float array (n,); raise naming a bad one.
+
+        Each must lie in [MIN_SEGMENT_TIME_S, MAX_SEGMENT_TIME_S] (not only in the
+        problem's bounds: checking a motion outside them is allowed).
+        """
+        times = np.asarray(segment_times_s, dtype=float)
+        if times.shape != (self.n_segments,):
+            raise DeltaOCPError(
+                f"segment_times_s must give {self.n_segments} times, got shape {times.shape}"
+            )
+        outside = ~((times >= MIN_SEGMENT_TIME_S) & (times <= MAX_SEGMENT_TIME_S))
+        if np.any(outside):
+            k = int(np.argmax(outside))
+            raise DeltaOCPError(
+                f"segment_times_s[{k}] must be in [{MIN_SEGMENT_TIME_S:g}, "
+                f"{MAX_SEGMENT_TIME_S:g}] s, got {float(times[k])!r}"
+            )
+        return times
 
     @property
     def n_segments(self) -> int:
@@ -120,6 +147,26 @@ class SegmentTimeProblem:
     def certify(self, trajectory, segment_times_s=None) -> Certificate:
         """Return the exact certificate of a motion (see :func:`delta_ocp.check.certify`)."""
         return certify(self, trajectory, segment_times_s)
+
+
+def validate_time_bounds(bounds) -> tuple[float, float]:
+    """Return (lower, upper) as floats; raise unless MIN <= lower < upper <= MAX (s)."""
+    try:
+        lower, upper = (float(v) for v in bounds)
+    except (TypeError, ValueError):
+        raise DeltaOCPError(f"time_bounds_s must be (lower, upper), got {bounds!r}") from None
+    if not (np.isfinite(lower) and lower > 0.0):
+        raise DeltaOCPError(f"time_bounds_s lower must be finite and > 0, got {lower!r}")
+    if not (np.isfinite(upper) and upper > lower):
+        raise DeltaOCPError(
+            f"time_bounds_s upper must be finite and > lower ({lower:g}), got {upper!r}"
+        )
+    if not (MIN_SEGMENT_TIME_S <= lower and upper <= MAX_SEGMENT_TIME_S):
+        raise DeltaOCPError(
+            f"time_bounds_s must lie in [{MIN_SEGMENT_TIME_S:g}, {MAX_SEGMENT_TIME_S:g}] s, "
+            f"got [{lower!r}, {upper!r}]"
+        )
+    return lower, upper
 
 
 def paper_problem(

@@ -57,13 +57,20 @@ def resolve_config(spec: str | None) -> tuple[ExperimentConfig, str]:
     if spec is None:
         return parse_config(default_config_text()), f"shipped config {DEFAULT_CONFIG!r}"
     path = Path(spec)
-    if path.is_file():
+    if _is_file(path):
         return load_config(path), str(path)
     if not path.suffix and spec in shipped_configs():
         return parse_config(default_config_text(spec)), f"shipped config {spec!r}"
     raise ConfigError(
         f"config {spec!r} is neither a file nor a shipped config ({', '.join(shipped_configs())})"
     )
+
+
+def _is_file(path: Path) -> bool:
+    try:
+        return path.is_file()
+    except (OSError, ValueError):  # e.g. a NUL byte or an over-long name
+        return False
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -226,18 +233,24 @@ def _command_ik(args) -> int:
 def _command_check(args) -> int:
     config, _ = resolve_config(args.config)
     cases = [config.case(args.case)] if args.case else list(config.cases)
-    times = np.array(args.times, dtype=float)
-    for case in cases:
-        problem = config.problem(case)
-        if times.shape != (problem.n_segments,):
-            raise ConfigError(
-                f"--times must give {problem.n_segments} segment times for case {case.id}, "
-                f"got {times.size}"
-            )
-        if not np.all(np.isfinite(times) & (times > 0.0)):
-            raise ConfigError(f"--times must be finite and > 0, got {times.tolist()}")
+    # Every case is validated before anything is printed: output is all or nothing.
+    checks = [(case, *_checked_times(config.problem(case), case, args.times)) for case in cases]
+    for case, problem, times in checks:
         print(_check_text(case, problem, times))
     return 0
+
+
+def _checked_times(problem, case, given) -> tuple:
+    if len(given) != problem.n_segments:
+        raise ConfigError(
+            f"--times must give {problem.n_segments} segment times for case {case.id}, "
+            f"got {len(given)}"
+        )
+    try:
+        times = problem.validate_times(given)
+    except DeltaOCPError as exc:
+        raise ConfigError(f"--times: {exc}") from None
+    return problem, times
 
 
 def _check_text(case, problem, times) -> str:

@@ -61,7 +61,7 @@ from pathlib import Path
 import numpy as np
 
 from delta_ocp import DeltaGeometry, DeltaOCPError, KinematicLimits, inverse_kinematics
-from delta_ocp.problem import SegmentTimeProblem
+from delta_ocp.problem import SegmentTimeProblem, validate_time_bounds
 from delta_ocp.solvers.registry import SOLVER_NAMES
 from delta_ocp.trajectory.spline_system import spline_structure
 
@@ -81,6 +81,12 @@ PSO_SOLVERS = ("improved_pso", "standard_pso")
 DEFAULT_SEEDS = 30
 DEFAULT_TIME_BOUNDS_S = (0.05, 0.1)
 DEFAULT_DEGREES = (4, 3, 3, 4)
+#: At most this many seeds per solver: 1e9 seeds made a MemoryError building the list,
+#: and 100,000 runs is already far beyond any statistic the report needs.
+MAX_SEEDS = 100_000
+#: At most this many segments per task: the spline system's structure holds
+#: (n - 1) x (4n + 2)^2 floats twice (16 MB at 50), and no pick-and-place path needs more.
+MAX_SEGMENTS = 50
 _NAME_PATTERN = re.compile(r"^[A-Za-z0-9_.]+$")
 # Config names for PSOOptions fields the config spells differently.
 _PSO_RENAMED = {"particles": "n_particles", "iterations": "n_iterations"}
@@ -230,9 +236,16 @@ def load_config(path: str | Path) -> ExperimentConfig:
     """Return the validated config read from a TOML file."""
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        data = path.read_bytes()
     except OSError as exc:
         raise ConfigError(f"config {str(path)!r} cannot be read: {exc.strerror}") from exc
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:  # TOML is UTF-8 by definition (binary, Latin-1, ...)
+        raise ConfigError(
+            f"config {str(path)!r} is not UTF-8 text: byte {data[exc.start]:#04x} at offset "
+            f"{exc.start}"
+        ) from None
     return parse_config(text)
 
 
@@ -248,7 +261,7 @@ def parse_config(text: str) -> ExperimentConfig:
     """
     try:
         data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+    except (tomllib.TOMLDecodeError, UnicodeError) as exc:
         raise ConfigError(f"config is not valid TOML: {exc}") from exc
     _check_keys("", data, required={"name", "solvers"}, allowed={"plots", "robot"}, either=True)
     name = _name("name", data["name"])
@@ -306,7 +319,12 @@ def _bool(field, value) -> bool:
 def _number(field, value, *, positive=False) -> float:
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ConfigError(f"{field} must be a number, got {value!r}")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # a TOML integer beyond float range, e.g. 10**400
+        raise ConfigError(
+            f"{field} must be finite, got an integer of {len(str(value))} digits"
+        ) from None
     if not math.isfinite(value):
         raise ConfigError(f"{field} must be finite, got {value!r}")
     if positive and value <= 0.0:
@@ -386,6 +404,10 @@ def _tasks(data, geometry: DeltaGeometry) -> tuple[TaskConfig, ...]:
             raise ConfigError(f"{where}.degrees must be a list of integers, got {degrees_value!r}")
         degrees = _wrap(f"{where}.degrees", lambda d=degrees_value: spline_structure(tuple(d)))
         degrees = degrees.degrees
+        if len(degrees) > MAX_SEGMENTS:
+            raise ConfigError(
+                f"{where}.degrees must give at most {MAX_SEGMENTS} segments, got {len(degrees)}"
+            )
         points_value = table["points_mm"]
         if not isinstance(points_value, list):
             raise ConfigError(
@@ -425,23 +447,25 @@ def _limit_sets(data) -> tuple[LimitsConfig, ...]:
             if key in table
         }
         bounds = table.get("segment_time_bounds_s", list(DEFAULT_TIME_BOUNDS_S))
-        low, high = _numbers(f"{where}.segment_time_bounds_s", bounds, 2)
-        if low <= 0.0:
-            raise ConfigError(f"{where}.segment_time_bounds_s lower must be > 0, got {low:g}")
-        if not high > low:
-            raise ConfigError(
-                f"{where}.segment_time_bounds_s must have lower < upper, got {[low, high]}"
-            )
-        sets.append(LimitsConfig(name, segment_time_bounds_s=(low, high), **values))
+        bounds = _numbers(f"{where}.segment_time_bounds_s", bounds, 2)
+        # The records own the ranges; the config only names the table in their errors.
+        bounds = _wrap(f"{where}.segment_time_bounds_s", lambda b=bounds: validate_time_bounds(b))
+        limits = LimitsConfig(name, segment_time_bounds_s=bounds, **values)
+        _wrap(where, limits.kinematic_limits)
+        sets.append(limits)
     _unique_names("limits", sets)
     return tuple(sets)
 
 
 def _seeds(field, value) -> tuple[int, ...]:
     if isinstance(value, int) and not isinstance(value, bool):
-        if value < 1:
-            raise ConfigError(f"{field} must be >= 1 (a count) or a list of seeds, got {value}")
+        if not 1 <= value <= MAX_SEEDS:
+            raise ConfigError(
+                f"{field} must be a count in [1, {MAX_SEEDS}] or a list of seeds, got {value}"
+            )
         return tuple(range(value))
+    if isinstance(value, list) and len(value) > MAX_SEEDS:
+        raise ConfigError(f"{field} must list at most {MAX_SEEDS} seeds, got {len(value)}")
     if (
         isinstance(value, list)
         and value

@@ -10,15 +10,36 @@ import numpy as np
 from ..errors import DeltaOCPError
 from .peaks import SplinePeaks
 
-__all__ = ["KinematicLimits", "LimitCheck", "check_limits", "violation_ratios"]
+__all__ = [
+    "MAX_LIMIT",
+    "MIN_LIMIT",
+    "KinematicLimits",
+    "LimitCheck",
+    "check_limits",
+    "violation_ratios",
+]
+
+#: Validated range of every limit, in its own unit (rad/s, rad/s^2, rad/s^3). With segment
+#: times in [1e-3, 1e3] s the peaks stay within ~1e-12..1e12, so peak / limit neither
+#: overflows nor underflows (1e-308 rad/s made the ratio inf and "feasible" meaningless).
+MIN_LIMIT = 1e-6
+MAX_LIMIT = 1e12
 
 
 def _limit_array(name: str, value, n_joints: int) -> np.ndarray | None:
     if value is None:
         return None
-    array = np.broadcast_to(np.asarray(value, dtype=float), (n_joints,)).copy()
-    if not np.all(np.isfinite(array) & (array > 0.0)):
-        raise DeltaOCPError(f"{name} must be finite and > 0, got {np.asarray(value).tolist()}")
+    try:
+        array = np.broadcast_to(np.asarray(value, dtype=float), (n_joints,)).copy()
+    except (TypeError, ValueError):
+        raise DeltaOCPError(
+            f"{name} must be a number or {n_joints} numbers, got {value!r}"
+        ) from None
+    if not np.all((array >= MIN_LIMIT) & (array <= MAX_LIMIT)):
+        raise DeltaOCPError(
+            f"{name} must be finite and > 0, in [{MIN_LIMIT:g}, {MAX_LIMIT:g}], "
+            f"got {np.asarray(value).tolist()}"
+        )
     array.setflags(write=False)
     return array
 
