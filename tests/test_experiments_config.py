@@ -140,7 +140,7 @@ BAD_INPUTS = {
                  "[200, 200, 800], [200, 200, 750]]"},
         "task.points_mm[2]",
     ),
-    "impossible degrees": ({"task": f"[task]\npoints_mm = {PAPER_POINTS}\ndegrees = [4, 4, 4, 4]"},
+    "impossible degrees": ({"task": f"[task]\npoints_mm = {PAPER_POINTS}\ndegrees = [3, 3, 3, 3]"},
                            "task.degrees"),
     "points vs degrees": ({"task": f"[task]\npoints_mm = {PAPER_POINTS}\ndegrees = [4, 3, 4]"},
                           "task.points_mm"),
