@@ -41,6 +41,7 @@ BUILTIN_SOLVERS: dict[str, str] = {
     "improved_pso": "delta_ocp.solvers.improved_pso",
     "standard_pso": "delta_ocp.solvers.standard_pso",
     "ipopt": "delta_ocp.solvers.ipopt",
+    "ocp": "delta_ocp.solvers.ocp",
 }
 
 

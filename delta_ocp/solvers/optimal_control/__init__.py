@@ -1,0 +1,1 @@
+"""The time-optimal control problem through the key points (see :mod:`.transcription`)."""
