@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..check.lower_bound import bang_coast_bang_time, per_joint_lower_bound
+from ..check.peaks import exact_peaks
 from ..check.scaling import scaling_factor
 from ..problem import SegmentTimeProblem
 from ..result import RawSolution
@@ -37,7 +38,7 @@ from ..trajectory.piecewise import PiecewisePolynomial
 from .options import OptionsError, check_int, check_real
 from .registry import SolverSpec
 
-__all__ = ["SPEC", "OCPOptions"]
+__all__ = ["SPEC", "OCPOptions", "OptimalMotion", "optimal_motion"]
 
 #: Initial guesses: the certified IPOPT 4-3-3-4 optimum, or the 4-3-3-4 spline at
 #: per-segment bang-bang times slowed (exactly) until it meets the rate limits.
@@ -102,19 +103,19 @@ class _Units:
         return self.velocity_rad_s / self.time_s**2
 
 
-def _units(problem: SegmentTimeProblem) -> _Units:
+def _units(knots_rad, limits) -> _Units:
     """Pick T0 so the phase durations are O(1): the lower bound per segment."""
-    bound = per_joint_lower_bound(problem.knots_rad, problem.limits).bound_s
-    time_s = bound / problem.n_segments if bound > 0.0 else problem.time_bounds_s[1]
-    return _Units(time_s, float(np.max(problem.limits.max_velocity_rad_s)))
+    bound = per_joint_lower_bound(knots_rad, limits).bound_s
+    n_segments = knots_rad.shape[0] - 1
+    time_s = bound / n_segments if bound > 0.0 else 0.1
+    return _Units(time_s, float(np.max(limits.max_velocity_rad_s)))
 
 
-def _scaled_parameters(problem: SegmentTimeProblem, units: _Units) -> dict:
-    limits = problem.limits
+def _scaled_parameters(knots_rad, limits, joint_limits_rad, units: _Units) -> dict:
     parameters = {
-        "knots": problem.knots_rad.T / units.position_rad,
+        "knots": knots_rad.T / units.position_rad,
         "v_max": limits.max_velocity_rad_s / units.velocity_rad_s,
-        "q_range": np.asarray(problem.geometry.joint_limits_rad) / units.position_rad,
+        "q_range": np.asarray(joint_limits_rad, dtype=float) / units.position_rad,
     }
     if limits.max_acceleration_rad_s2 is not None:
         parameters["a_max"] = limits.max_acceleration_rad_s2 / units.acceleration_rad_s2
@@ -123,20 +124,48 @@ def _scaled_parameters(problem: SegmentTimeProblem, units: _Units) -> dict:
     return parameters
 
 
-def _spline_guess(problem: SegmentTimeProblem) -> tuple[object, np.ndarray]:
-    """The 4-3-3-4 spline at per-segment bang-bang times, slowed until the rates are met."""
-    limits = problem.limits
+def _bang_bang_times(knots_rad, limits) -> np.ndarray:
+    """Per segment, the slowest joint's bang-(coast)-bang time over its step (a guess)."""
     v_max = float(np.min(limits.max_velocity_rad_s))
     a_max = limits.max_acceleration_rad_s2
     a_max = None if a_max is None else float(np.min(a_max))
-    steps = np.max(np.abs(np.diff(problem.knots_rad, axis=0)), axis=1)
-    times = np.array([max(bang_coast_bang_time(d, v_max, a_max), 1e-3) for d in steps])
-    certificate = problem.certify(problem.spline(times))
-    scale = scaling_factor(
-        certificate.velocity_ratio, certificate.acceleration_ratio, certificate.jerk_ratio
-    )
-    times = times * scale
-    return problem.spline(times), times
+    steps = np.max(np.abs(np.diff(knots_rad, axis=0)), axis=1)
+    return np.array([max(bang_coast_bang_time(d, v_max, a_max), 1e-3) for d in steps])
+
+
+def _slowed(trajectory, limits):
+    """The exact uniform slow-down that makes a motion meet its rate limits (s factor)."""
+    peaks = exact_peaks(trajectory.coefficients[None], trajectory.durations_s[None]).squeeze()
+    ratios = [
+        float(np.max(peaks.by_order(r) / limits.by_order(r)))
+        if limits.by_order(r) is not None
+        else float("nan")
+        for r in (1, 2, 3)
+    ]
+    return scaling_factor(*ratios)
+
+
+def _quintic_guess(knots_rad, limits) -> tuple[PiecewisePolynomial, np.ndarray]:
+    """Rest-to-rest quintics per segment at bang-bang times, slowed to meet the rates."""
+    times = _bang_bang_times(knots_rad, limits)
+    steps = np.diff(knots_rad, axis=0)
+    pieces = []
+    for step, start, h in zip(steps, knots_rad[:-1], times, strict=True):
+        shape = np.array([0.0, 0.0, 0.0, 10.0, -15.0, 6.0]) / h ** np.arange(6)
+        piece = shape[:, None] * step[None, :]
+        piece[0] = start
+        pieces.append(piece)
+    breaks = np.concatenate([[0.0], np.cumsum(times)])
+    motion = PiecewisePolynomial.from_local(breaks, pieces)
+    scale = _slowed(motion, limits)
+    return motion.retimed(scale), times * scale
+
+
+def _spline_guess(problem: SegmentTimeProblem) -> tuple[object, np.ndarray]:
+    """The 4-3-3-4 spline at per-segment bang-bang times, slowed until the rates are met."""
+    times = _bang_bang_times(problem.knots_rad, problem.limits)
+    scale = _slowed(problem.spline(times), problem.limits)
+    return problem.spline(times * scale), times * scale
 
 
 def _ipopt_guess(problem: SegmentTimeProblem) -> tuple[object, np.ndarray] | None:
@@ -149,7 +178,7 @@ def _ipopt_guess(problem: SegmentTimeProblem) -> tuple[object, np.ndarray] | Non
 
 
 def _guess(trajectory, segment_times_s, n_intervals: int, units: _Units) -> dict:
-    """Node states of a guess motion at the OCP's nodes (scaled), and feasible-ish multipliers."""
+    """Node states of a guess motion at the OCP's nodes (scaled), and matching multipliers."""
     starts = np.concatenate([[0.0], np.cumsum(segment_times_s)[:-1]])
     fractions = np.arange(n_intervals) / n_intervals
     nodes = (starts[:, None] + fractions[None, :] * segment_times_s[:, None]).ravel()
@@ -170,12 +199,12 @@ def _guess(trajectory, segment_times_s, n_intervals: int, units: _Units) -> dict
     }
 
 
-def _trajectory(problem, solution, n_intervals: int, units: _Units):
+def _trajectory(knots_rad, solution, n_intervals: int, units: _Units):
     """The exact piecewise cubic of the node states, in physical units (rad, s)."""
     durations_s = solution.phase_durations * units.time_s
     h = np.repeat(durations_s / n_intervals, n_intervals)  # (M,)
     q = solution.position.T * units.position_rad  # (M + 1, J)
-    q[::n_intervals] = problem.knots_rad  # the equality holds to rounding: make it exact
+    q[::n_intervals] = knots_rad  # the equality holds to rounding: make it exact
     v = solution.velocity.T * units.velocity_rad_s
     a = solution.acceleration.T * units.acceleration_rad_s2
     jerk = (a[1:] - a[:-1]) / h[:, None]
@@ -187,57 +216,102 @@ def _trajectory(problem, solution, n_intervals: int, units: _Units):
 
 
 def _continuity_defect(local, h, q, v) -> float:
-    """Largest |q| or |q'| jump at an interior breakpoint (rad, rad/s times 1 s)."""
+    """Largest |q| (rad) or |q'| (rad/s) jump at an interior breakpoint."""
     powers = h[:, None] ** np.arange(4)[None, :]  # (M, 4)
     end_q = np.einsum("mdj,md->mj", local, powers)
     end_v = np.einsum("mdj,md->mj", local[:, 1:] * np.arange(1, 4)[None, :, None], powers[:, :3])
     return float(max(np.max(np.abs(end_q - q[1:])), np.max(np.abs(end_v - v[1:]))))
 
 
-def solve(problem: SegmentTimeProblem, options: OCPOptions, seed: int) -> RawSolution:
-    """Solve the multi-phase time-optimal control problem and return its raw answer."""
+@dataclass(frozen=True)
+class OptimalMotion:
+    """The certified-by-construction answer of :func:`optimal_motion` (rad, s).
+
+    Attributes
+    ----------
+    trajectory : PiecewisePolynomial (piecewise cubic, key points at the phase boundaries)
+    phase_durations_s : ndarray (n,)
+    info : dict, IPOPT status, iterations, times, slow-down factor, continuity defect
+    """
+
+    trajectory: PiecewisePolynomial
+    phase_durations_s: np.ndarray
+    info: dict
+
+
+def optimal_motion(
+    knots_rad, limits, joint_limits_rad, options: OCPOptions, start=None
+) -> OptimalMotion | None:
+    """Solve the time-optimal control problem through ``knots_rad`` (K, J) in order.
+
+    ``start`` is an initial guess (motion, segment times (K - 1,)) with the knots at its
+    segment ends; None uses rest-to-rest quintics per segment. Returns None when IPOPT
+    produced no finite answer. ``limits`` is a KinematicLimits for J joints.
+    """
     from .optimal_control.transcription import cached_transcription
 
+    knots = np.asarray(knots_rad, dtype=float)
+    units = _units(knots, limits)
+    if start is None:
+        start = _quintic_guess(knots, limits)
+    guess = _guess(*start, options.n_intervals, units)
+    scaled = _scaled_parameters(knots, limits, joint_limits_rad, units)
+    shape = (knots.shape[0] - 1, options.n_intervals, limits.active_orders, knots.shape[1])
+    ipopt = tuple(sorted(options.ipopt_options().items()))
+    low, high = (float(v) for v in joint_limits_rad)
+    solve_time_s, build_time_s, iterations = 0.0, 0.0, 0
+    # The relaxation without the joint-range rows first; the rows only if it needs them.
+    for joint_range in (False, True):
+        transcription = cached_transcription(*shape, joint_range, ipopt)
+        solution = transcription.solve(scaled, guess)
+        solve_time_s += solution.solve_time_s
+        build_time_s += transcription.build_time_s
+        iterations += solution.iterations
+        if not np.all(np.isfinite(solution.phase_durations)):
+            return None
+        trajectory, durations_s, defect = _trajectory(knots, solution, options.n_intervals, units)
+        angle_low, angle_high = trajectory.angle_range()
+        if np.all(angle_low >= low) and np.all(angle_high <= high):
+            break
+    # IPOPT meets the inequalities to its tolerance; the exact time scaling removes any
+    # residual rate excess (key points and rest are unchanged by a uniform slow-down).
+    scale = _slowed(trajectory, limits)
+    if scale > 1.0:
+        trajectory, durations_s = trajectory.retimed(scale), durations_s * scale
+    info = {
+        "return_status": solution.return_status,
+        "ipopt_success": solution.success,
+        "n_intervals": options.n_intervals,
+        "scale_minus_one": scale - 1.0,
+        "continuity_defect": defect,
+        "joint_range_rows": joint_range,
+        "iterations": iterations,
+        "solve_time_s": solve_time_s,
+        "build_time_s": build_time_s,
+    }
+    return OptimalMotion(trajectory, durations_s, info)
+
+
+def solve(problem: SegmentTimeProblem, options: OCPOptions, seed: int) -> RawSolution:
+    """Solve the multi-phase time-optimal control problem and return its raw answer."""
     del seed  # deterministic: the guess does not depend on it
-    units = _units(problem)
-    shape = (problem.n_segments, options.n_intervals, problem.limits.active_orders)
-    transcription = cached_transcription(*shape, problem.knots_rad.shape[1])
     guess_source = options.initial_guess
     start = _ipopt_guess(problem) if guess_source == "ipopt" else None
     if start is None:
         guess_source = "spline"
         start = _spline_guess(problem)
-    guess = _guess(*start, options.n_intervals, units)
-    solution = transcription.solve(
-        _scaled_parameters(problem, units), guess, options.ipopt_options()
+    motion = optimal_motion(
+        problem.knots_rad, problem.limits, problem.geometry.joint_limits_rad, options, start
     )
-    if not np.all(np.isfinite(solution.phase_durations)):
-        return RawSolution.failure(f"IPOPT: {solution.return_status}")
-    trajectory, durations_s, defect = _trajectory(problem, solution, options.n_intervals, units)
-    certificate = problem.certify(trajectory)
-    # IPOPT meets the inequalities to its tolerance; the exact time scaling removes any
-    # residual rate excess (key points and rest are unchanged by a uniform slow-down).
-    scale = scaling_factor(
-        certificate.velocity_ratio, certificate.acceleration_ratio, certificate.jerk_ratio
-    )
-    if scale > 1.0:
-        trajectory, durations_s = trajectory.retimed(scale), durations_s * scale
+    if motion is None:
+        return RawSolution.failure("IPOPT produced no finite answer")
+    info = {**motion.info, "initial_guess": guess_source, "guess_time_s": float(np.sum(start[1]))}
     return RawSolution(
-        trajectory=trajectory,
-        x=durations_s,
-        nit=solution.iterations,
-        message=f"IPOPT: {solution.return_status}",
-        info={
-            "return_status": solution.return_status,
-            "ipopt_success": solution.success,
-            "n_intervals": options.n_intervals,
-            "initial_guess": guess_source,
-            "guess_time_s": float(np.sum(start[1])),
-            "scale_minus_one": scale - 1.0,
-            "continuity_defect": defect,
-            "solve_time_s": solution.solve_time_s,
-            "build_time_s": transcription.build_time_s,
-        },
+        trajectory=motion.trajectory,
+        x=motion.phase_durations_s,
+        nit=motion.info["iterations"],
+        message=f"IPOPT: {motion.info['return_status']}",
+        info=info,
     )
 
 

@@ -24,9 +24,13 @@ Every limit holds in continuous time, not only at the nodes:
   Applied to V - v(s) and V + v(s), with one lam per side, interval and joint, this is
   |v| <= V exactly on the interval (ends and interior vertex alike), as smooth
   constraints; no exchange loop, one IPOPT solve;
-- joint range: the position cubic lies in the convex hull of its Bernstein
-  coefficients q_i, q_i + h v_i / 3, q_{i+1} - h v_{i+1} / 3, q_{i+1}, so bounding those
-  is sufficient (a safe margin of O(h^2), binding only where the range is active).
+- joint range (``joint_range=True``): the position cubic lies in the convex hull of its
+  Bernstein coefficients q_i, q_i + h v_i / 3, q_{i+1} - h v_{i+1} / 3, q_{i+1}, so
+  bounding those is sufficient (a safe margin of O(h^2), binding only where the range
+  is active). Those rows are a third of the problem and rarely active, so the solver
+  first solves without them (a relaxation) and adds them only if the exact joint range
+  of that answer is violated: a relaxation's answer that meets the range solves the
+  full problem too.
 
 Everything is in scaled units (time T0, velocity V0, position V0 T0, acceleration
 V0 / T0, jerk V0 / T0^2) so the variables are O(1); the knots, limits and range are
@@ -91,14 +95,24 @@ class ScaledSolution:
 class OCPTranscription:
     """The Opti problem for one shape; :meth:`solve` sets parameters and a guess, then solves."""
 
-    def __init__(self, n_segments: int, n_intervals: int, active_orders, n_joints: int):
+    def __init__(
+        self,
+        n_segments: int,
+        n_intervals: int,
+        active_orders,
+        n_joints: int,
+        joint_range: bool,
+        ipopt_options: dict,
+    ):
         start = time.perf_counter()
         self.n_segments = n_segments
         self.n_intervals = n_intervals
         self.active_orders = tuple(active_orders)
         self.n_joints = n_joints
+        self.joint_range = joint_range
         self.n_steps = n_segments * n_intervals
         self._build()
+        self._prepare(ipopt_options)
         self.build_time_s = time.perf_counter() - start
 
     def _build(self) -> None:
@@ -114,7 +128,7 @@ class OCPTranscription:
         self.v_max = opti.parameter(joints)
         self.a_max = opti.parameter(joints) if 2 in self.active_orders else None
         self.j_max = opti.parameter(joints) if 3 in self.active_orders else None
-        self.q_range = opti.parameter(2)
+        self.q_range = opti.parameter(2) if self.joint_range else None
 
         # Interval length, one row per joint: phase k's h = T_k / N repeated N times.
         h_row = ca.horzcat(*[ca.repmat(self.durations[k] / big_n, 1, big_n) for k in range(n)])
@@ -140,9 +154,10 @@ class OCPTranscription:
         if self.j_max is not None:
             j_bound = ca.repmat(self.j_max, 1, steps) * h
             _bounded(opti, -j_bound, a1 - a0, j_bound)
-        low, high = self.q_range[0], self.q_range[1]
-        for bernstein in (self.q, q0 + h * v0 / 3, q1 - h * v1 / 3):
-            _bounded(opti, low, bernstein, high)
+        if self.joint_range:
+            low, high = self.q_range[0], self.q_range[1]
+            for bernstein in (self.q, q0 + h * v0 / 3, q1 - h * v1 / 3):
+                _bounded(opti, low, bernstein, high)
         self.opti = opti
 
     def _velocity_constraints(self, opti, h, v0, a0, a1) -> None:
@@ -162,17 +177,21 @@ class OCPTranscription:
             opti.subject_to(ca.vec(c2) >= 0)
             opti.subject_to(ca.vec(4 * c0 * c2 - c1**2) >= 0)
 
-    def solve(self, scaled, guess, ipopt_options: dict) -> ScaledSolution:
+    def _prepare(self, ipopt_options: dict) -> None:
+        """Attach IPOPT; Opti creates (and expands) the nlpsol on the first solve, once."""
+        self.opti.solver("ipopt", dict(ipopt_options))
+
+    def solve(self, scaled, guess) -> ScaledSolution:
         """Solve for ``scaled`` parameters (dict) from ``guess`` (dict of node arrays)."""
         opti = self.opti
-        self._configure(ipopt_options)
         opti.set_value(self.knots, scaled["knots"])
         opti.set_value(self.v_max, scaled["v_max"])
         if self.a_max is not None:
             opti.set_value(self.a_max, scaled["a_max"])
         if self.j_max is not None:
             opti.set_value(self.j_max, scaled["j_max"])
-        opti.set_value(self.q_range, scaled["q_range"])
+        if self.joint_range:
+            opti.set_value(self.q_range, scaled["q_range"])
         for variable, key in (
             (self.durations, "durations"),
             (self.q, "q"),
@@ -201,13 +220,6 @@ class OCPTranscription:
             solve_time_s=elapsed,
         )
 
-    def _configure(self, ipopt_options: dict) -> None:
-        """Set the solver once per distinct option set (Opti rebuilds nlpsol on change)."""
-        key = tuple(sorted(ipopt_options.items()))
-        if getattr(self, "_options_key", None) != key:
-            self.opti.solver("ipopt", dict(ipopt_options))
-            self._options_key = key
-
 
 def _bounded(opti, low, expression, high) -> None:
     """low <= expression <= high element-wise (Opti reads matrix inequalities as definiteness)."""
@@ -220,7 +232,17 @@ def _bounded(opti, low, expression, high) -> None:
 
 @lru_cache(maxsize=16)
 def cached_transcription(
-    n_segments: int, n_intervals: int, active_orders: tuple[int, ...], n_joints: int
+    n_segments: int,
+    n_intervals: int,
+    active_orders: tuple[int, ...],
+    n_joints: int,
+    joint_range: bool,
+    ipopt_options: tuple[tuple[str, object], ...],
 ) -> OCPTranscription:
-    """Return the built :class:`OCPTranscription` of this shape (built once per process)."""
-    return OCPTranscription(n_segments, n_intervals, active_orders, n_joints)
+    """Return the built :class:`OCPTranscription` of this shape and IPOPT option set.
+
+    Built once per process; ``ipopt_options`` is a tuple of (key, value) pairs (hashable).
+    """
+    return OCPTranscription(
+        n_segments, n_intervals, active_orders, n_joints, joint_range, dict(ipopt_options)
+    )
