@@ -41,6 +41,12 @@ BUILTIN_SOLVERS: dict[str, str] = {
     "improved_pso": "delta_ocp.solvers.improved_pso",
     "standard_pso": "delta_ocp.solvers.standard_pso",
     "ipopt": "delta_ocp.solvers.ipopt",
+    # peers (docs: each module's docstring), certified by the same certificate
+    "differential_evolution": "delta_ocp.solvers.differential_evolution",
+    "cma_es": "delta_ocp.solvers.cma_es",
+    "pyswarms": "delta_ocp.solvers.pyswarms_gbest",
+    "toppra": "delta_ocp.solvers.toppra_retime",
+    "ruckig": "delta_ocp.solvers.ruckig_stops",
 }
 
 
