@@ -10,11 +10,15 @@ uniformly. TOPP-RA retimes it under the problem's velocity and acceleration limi
 
 Grid: ``n_grid_intervals`` equal steps in the path parameter (0: TOPP-RA's own
 ``propose_gridpoints``, max interpolation error 1e-4), plus the key points' parameters,
-so the output passes each key point at a breakpoint. Parametrisation:
-TOPP-RA's ``ParametrizeSpline``, a C² cubic spline in time through the path at the grid
-times; its SciPy ``CubicSpline`` coefficients are the :class:`PiecewisePolynomial`
-exactly (``key_point_breaks`` = the key points' grid indices, or None if TOPP-RA dropped
-a grid point, in which case the certificate checks only the ends).
+so the output passes each key point at a breakpoint. Parametrisation (``parametrizer``):
+``"spline"`` (TOPP-RA's default ``ParametrizeSpline``), a C² cubic spline in time through
+the path at the grid times, whose SciPy ``CubicSpline`` coefficients are the
+:class:`PiecewisePolynomial` exactly (``key_point_breaks`` = the key points' grid indices,
+or None if TOPP-RA dropped a grid point: then the certificate checks only the ends); or
+``"const_accel"`` (``ParametrizeConstAccel``), the path itself with s(t) quadratic
+between grid points (constant path acceleration), converted exactly by composing each
+path piece (degree d in s) with s(t): a polynomial of degree 2d in t per grid interval
+(every grid interval lies inside one path piece because the key points are grid points).
 
 That spline is only as feasible as the grid is fine: between grid points its
 acceleration exceeds the limit. The exact excess is in ``info`` (``unscaled_*``) and,
@@ -37,7 +41,13 @@ from ._peers import check_choice
 from .options import OptionsError, check_bool, check_int
 from .registry import SolverSpec
 
-__all__ = ["SPEC", "TOPPRAOptions", "cubic_spline_to_piecewise", "tight_scale"]
+__all__ = [
+    "SPEC",
+    "TOPPRAOptions",
+    "const_accel_to_piecewise",
+    "cubic_spline_to_piecewise",
+    "tight_scale",
+]
 
 
 @dataclass(frozen=True)
@@ -52,6 +62,7 @@ class TOPPRAOptions:
     n_grid_intervals : int, equal steps of the path parameter, 0 = TOPP-RA's proposal
         (key points are added either way)
     discretization : str, "interpolation" or "collocation" (TOPP-RA's constraint scheme)
+    parametrizer : str, "spline" (ParametrizeSpline) or "const_accel" (ParametrizeConstAccel)
     scale_to_feasible : bool, return the exactly time-scaled motion (see the module)
     """
 
@@ -60,12 +71,14 @@ class TOPPRAOptions:
     cubic_parameter: str = "chord"
     n_grid_intervals: int = 100
     discretization: str = "interpolation"
+    parametrizer: str = "spline"
     scale_to_feasible: bool = True
 
     def __post_init__(self) -> None:
         check_choice("path", self.path, ("spline_optimum", "cubic"))
         check_choice("cubic_parameter", self.cubic_parameter, ("chord", "uniform"))
         check_choice("discretization", self.discretization, ("interpolation", "collocation"))
+        check_choice("parametrizer", self.parametrizer, ("spline", "const_accel"))
         object.__setattr__(
             self,
             "n_grid_intervals",
@@ -157,7 +170,34 @@ def _grid(path, key_parameters: np.ndarray, n_intervals: int):
     return grid, tuple(int(np.argmin(np.abs(grid - s))) for s in key_parameters)
 
 
-def _retime(problem, path, grid, discretization) -> object:
+def const_accel_to_piecewise(path_motion: PiecewisePolynomial, output, key_point_breaks=None):
+    """Return TOPP-RA's ``ParametrizeConstAccel`` output q(s(t)) exactly, per grid interval.
+
+    ``path_motion`` is the path q(s) as a PiecewisePolynomial in s. On grid interval i,
+    s(tau) = s_i + sd_i tau + sdd_i tau^2 / 2 (TOPP-RA's ``_ss``, ``_velocities``, ``_us``).
+    """
+    from numpy.polynomial import polynomial as poly
+
+    ss, sd, sdd = output._ss, output._velocities, output._us
+    path_breaks = path_motion.breakpoints_s
+    pieces = []
+    for i in range(ss.size - 1):
+        k = int(np.searchsorted(path_breaks, 0.5 * (ss[i] + ss[i + 1]), side="right") - 1)
+        k = min(max(k, 0), path_motion.n_pieces - 1)
+        h = path_motion.durations_s[k]
+        sigma = np.array([(ss[i] - path_breaks[k]) / h, sd[i] / h, 0.5 * sdd[i] / h])
+        coefficients = path_motion.coefficients[k]  # (D + 1, J), in normalised s
+        local = np.zeros((2 * (coefficients.shape[0] - 1) + 1, coefficients.shape[1]))
+        for j in range(coefficients.shape[1]):
+            composed = np.array([coefficients[-1, j]])
+            for c in coefficients[-2::-1, j]:  # Horner in sigma(tau)
+                composed = poly.polyadd(poly.polymul(composed, sigma), [c])
+            local[: composed.size, j] = composed
+        pieces.append(local)
+    return PiecewisePolynomial.from_local(output._ts - output._ts[0], pieces, key_point_breaks)
+
+
+def _retime(problem, path, grid, discretization, parametrizer="spline") -> object:
     import toppra
     import toppra.algorithm
     import toppra.constraint as constraint
@@ -172,7 +212,10 @@ def _retime(problem, path, grid, discretization) -> object:
             constraint.JointAccelerationConstraint(np.stack([-a, a], axis=1), scheme)
         )
     instance = toppra.algorithm.TOPPRA(
-        constraints, path, gridpoints=grid, parametrizer="ParametrizeSpline"
+        constraints,
+        path,
+        gridpoints=grid,
+        parametrizer="ParametrizeSpline" if parametrizer == "spline" else "ParametrizeConstAccel",
     )
     output = instance.compute_trajectory(0.0, 0.0)
     if output is None:
@@ -198,9 +241,14 @@ def solve(problem: SegmentTimeProblem, options: TOPPRAOptions, seed: int) -> Raw
     grid, key_indices = _grid(
         path, np.asarray(key_parameters, dtype=float), options.n_grid_intervals
     )
-    output = _retime(problem, path, grid, options.discretization)
-    kept_every_grid_point = output.cspl.x.size == grid.size  # TOPP-RA drops tiny steps
-    raw = cubic_spline_to_piecewise(output.cspl, key_indices if kept_every_grid_point else None)
+    output = _retime(problem, path, grid, options.discretization, options.parametrizer)
+    if options.parametrizer == "spline":
+        kept_every_grid_point = output.cspl.x.size == grid.size  # TOPP-RA drops tiny steps
+        keys = key_indices if kept_every_grid_point else None
+        raw = cubic_spline_to_piecewise(output.cspl, keys)
+    else:
+        kept_every_grid_point = True
+        raw = const_accel_to_piecewise(path_motion, output, key_indices)
     *raw_ratios, raw_certificate = _ratios(problem, raw)
     scale = scaling_factor(*raw_ratios)
     *path_ratios, _ = _ratios(problem, path_motion)
