@@ -64,13 +64,21 @@ def test_ruckig_stop_at_each_is_the_sum_of_the_slowest_joints():
     assert np.max(np.abs(trajectory.velocity(stops))) < 1e-9
 
 
-def test_ruckig_converter_reproduces_ruckig_samples():
+# Paper knots h0 -> h4, and two joints whose phase ends differ by a rounding error only
+# (a symmetric move, as on the Adept cycle along x: merged breakpoints must not pick the
+# phase that is ending).
+RUCKIG_MOVES = [("paper", None), ("twins", ([0.0, 0.0, 0.0], [1.0, 0.3, 0.3 * (1 + 1e-15)]))]
+
+
+@pytest.mark.parametrize(("name", "move"), RUCKIG_MOVES)
+def test_ruckig_converter_reproduces_ruckig_samples(name, move):
     from delta_ocp.solvers.ruckig_stops import rest_to_rest, ruckig_pieces
     from delta_ocp.trajectory.piecewise import PiecewisePolynomial
 
     knots = _paper().knots_rad
+    start, target = (knots[0], knots[2]) if move is None else move
     for jerk in (np.inf, J_RAD_S3):
-        motion = rest_to_rest(knots[0], knots[2], [V_RAD_S] * 3, [A_RAD_S2] * 3, [jerk] * 3)
+        motion = rest_to_rest(start, target, [V_RAD_S] * 3, [A_RAD_S2] * 3, [jerk] * 3)
         converted = PiecewisePolynomial.from_local(*ruckig_pieces(motion))
         for t in np.linspace(0.0, motion.duration, 397):
             position, velocity, acceleration = motion.at_time(float(t))

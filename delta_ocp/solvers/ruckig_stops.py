@@ -67,15 +67,19 @@ class RuckigOptions:
             )
 
 
-def _phase_state(profile, tau_s: float) -> np.ndarray:
-    """Local cubic coefficients (4,) of one joint's profile about time ``tau_s`` in it."""
+def _phase_state(profile, start_s: float, end_s: float) -> np.ndarray:
+    """Local cubic coefficients (4,) of one joint on the piece [start_s, end_s].
+
+    The phase is the one holding the piece's midpoint: a merged breakpoint may lie a
+    rounding error before this joint's own phase boundary, and the piece must follow
+    the phase it spans, expanded about its start.
+    """
     ends = np.cumsum(profile.t)
-    k = int(np.searchsorted(ends, tau_s, side="right"))
+    k = int(np.searchsorted(ends, 0.5 * (start_s + end_s), side="right"))
     if k >= len(profile.t):  # after its last phase (it has finished): at rest at pf
         return np.array([profile.p[-1], profile.v[-1], profile.a[-1] / 2.0, 0.0])
-    start = ends[k] - profile.t[k]
     p, v, a, j = profile.p[k], profile.v[k], profile.a[k], profile.j[k]
-    d = tau_s - start
+    d = start_s - (ends[k] - profile.t[k])
     return np.array(
         [p + v * d + a * d**2 / 2 + j * d**3 / 6, v + a * d + j * d**2 / 2, (a + j * d) / 2, j / 6]
     )
@@ -95,7 +99,10 @@ def ruckig_pieces(trajectory) -> tuple[np.ndarray, list[np.ndarray]]:
             merged.append(b)
     merged[-1] = trajectory.duration
     breaks = np.array(merged)
-    pieces = [np.stack([_phase_state(p, start) for p in profiles], axis=1) for start in breaks[:-1]]
+    pieces = [
+        np.stack([_phase_state(p, start, end) for p in profiles], axis=1)
+        for start, end in itertools.pairwise(breaks)
+    ]
     return breaks, pieces
 
 

@@ -29,6 +29,7 @@ meets every rate limit; with false TOPP-RA's own motion is returned and certifie
 
 from __future__ import annotations
 
+import logging
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -201,6 +202,8 @@ def _retime(problem, path, grid, discretization, parametrizer="spline") -> objec
     import toppra
     import toppra.algorithm
     import toppra.constraint as constraint
+
+    logging.getLogger("toppra").setLevel(logging.WARNING)  # it logs every solve at INFO
 
     joints = problem.limits.n_joints
     v = problem.limits.max_velocity_rad_s
