@@ -41,7 +41,14 @@ BUILTIN_SOLVERS: dict[str, str] = {
     "improved_pso": "delta_ocp.solvers.improved_pso",
     "standard_pso": "delta_ocp.solvers.standard_pso",
     "ipopt": "delta_ocp.solvers.ipopt",
+    # the free-time optimal control bound (same key points, no spline family)
     "ocp": "delta_ocp.solvers.ocp",
+    # peers (docs: each module's docstring), certified by the same certificate
+    "differential_evolution": "delta_ocp.solvers.differential_evolution",
+    "cma_es": "delta_ocp.solvers.cma_es",
+    "pyswarms": "delta_ocp.solvers.pyswarms_gbest",
+    "toppra": "delta_ocp.solvers.toppra_retime",
+    "ruckig": "delta_ocp.solvers.ruckig_stops",
 }
 
 
