@@ -1,8 +1,19 @@
 """The ``delta-ocp`` command line: ``run``, ``ik`` and ``check``.
 
-Exit codes: 0 done, 2 bad input (one ``error: ...`` line on stderr, nothing
-written), 130 interrupted (the rows finished so far are kept; rerun with
-``--resume``).
+Exit codes of ``run`` (one line on stderr for each but 0):
+
+- 0: done;
+- 1: writing the output failed midway (e.g. a full disk): ``error: writing ...``;
+  the rows finished so far are kept, rerun with ``--resume`` once it is fixed;
+- 2: bad input (``error: ...`` naming the field and the value), nothing written:
+  a bad config or option, an unusable ``--out`` (empty, a file, under a file,
+  ``/proc`` or ``/sys``, not writable), an ``--out`` another run is writing
+  (it holds the folder's lock file), or a ``--resume`` of a folder whose journal
+  belongs to another config or is damaged;
+- 130: interrupted by Ctrl-C (SIGINT); 143: stopped by SIGTERM, handled the
+  same way: the workers are ended, the finished rows kept; rerun with ``--resume``.
+
+Workers never outlive the command, even when it is killed (SIGKILL).
 """
 
 from __future__ import annotations
@@ -19,6 +30,7 @@ import numpy as np
 from delta_ocp import DeltaOCPError, inverse_kinematics
 
 from .config import ConfigError, ExperimentConfig, load_config, parse_config
+from .runner import OutputWriteError, RunTerminated
 
 __all__ = ["default_config_text", "main", "resolve_config"]
 
@@ -27,8 +39,10 @@ logger = logging.getLogger("experiments")
 DEFAULT_CONFIG = "paper"
 #: Test hook: stop a ``run`` after this many new rows, as an interrupt would.
 STOP_AFTER_ENV = "DELTA_OCP_STOP_AFTER_ROWS"
+EXIT_WRITE_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143  # 128 + SIGTERM, the shell's convention
 
 
 class _Parser(argparse.ArgumentParser):
@@ -89,11 +103,15 @@ def _build_parser() -> argparse.ArgumentParser:
     )
     run.add_argument(
         "--out",
-        type=Path,
         default=None,
         help="output folder (default: results/<name>/ in the current directory)",
     )
-    run.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    run.add_argument(
+        "--jobs",
+        type=int,
+        default=1,
+        help="worker processes (default 1; capped at the number of runs and 4 per core)",
+    )
     run.add_argument(
         "--resume",
         action="store_true",
@@ -145,30 +163,41 @@ def _stop_after_rows() -> int | None:
     return rows
 
 
+def output_folder(out: str | None, config_name: str) -> Path:
+    """The run's folder: ``--out`` (never empty) or ``results/<config name>``."""
+    if out is None:
+        return Path("results") / config_name
+    if not out.strip():
+        raise ConfigError(f"--out must name a folder, got {out!r} (use --out . for here)")
+    return Path(out)
+
+
 def _command_run(args, argv) -> int:
-    from .runner import run_experiment
+    from .runner import run_experiment, sigterm_as_interrupt
     from .tables import SUMMARY_FILE
 
     if args.jobs < 1:
         raise ConfigError(f"--jobs must be >= 1, got {args.jobs}")
     # Everything is validated (every case's problem built) before the folder exists.
     config, source = resolve_config(args.config)
-    out_dir = args.out if args.out is not None else Path("results") / config.name
-    if out_dir.exists() and not out_dir.is_dir():
-        raise ConfigError(f"--out {str(out_dir)!r} exists and is not a folder")
+    out_dir = output_folder(args.out, config.name)
     stop_after = _stop_after_rows()
     logger.info("running %s into %s", source, out_dir)
     config_path = Path(args.config) if args.config and Path(args.config).is_file() else None
-    outcome = run_experiment(
-        config,
-        out_dir,
-        jobs=args.jobs,
-        resume=args.resume,
-        plots=False if args.no_plots else None,
-        stop_after_rows=stop_after,
-        config_path=config_path,
-        command_line=["delta-ocp", *argv],
-    )
+    import matplotlib
+
+    matplotlib.use("Agg")  # the command writes files only: never a window, no display needed
+    with sigterm_as_interrupt():
+        outcome = run_experiment(
+            config,
+            out_dir,
+            jobs=args.jobs,
+            resume=args.resume,
+            plots=False if args.no_plots else None,
+            stop_after_rows=stop_after,
+            config_path=config_path,
+            command_line=["delta-ocp", *argv],
+        )
     import pandas as pd
 
     summary = pd.read_csv(outcome.out_dir / SUMMARY_FILE)
@@ -326,13 +355,16 @@ def main(argv: list[str] | None = None) -> int:
         message = " ".join(str(exc).split())
         print(f"error: {message}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except OutputWriteError as exc:
+        print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return EXIT_WRITE_FAILED
     except KeyboardInterrupt as exc:
         detail = f" ({exc})" if str(exc) else ""
         print(
             f"interrupted{detail}; finished rows are kept, rerun with --resume to complete",
             file=sys.stderr,
         )
-        return EXIT_INTERRUPTED
+        return EXIT_TERMINATED if isinstance(exc, RunTerminated) else EXIT_INTERRUPTED
     except BrokenPipeError:  # e.g. piped into `head`: the reader has all it wants
         sys.stderr.close()
         return 0

@@ -290,9 +290,10 @@ def _wrap(field, build):
 
 
 def _name(field, value) -> str:
-    if not isinstance(value, str) or not _NAME_PATTERN.match(value):
+    # "." and ".." match the pattern but are not names: as a folder they escape results/<name>.
+    if not isinstance(value, str) or not _NAME_PATTERN.match(value) or value in {".", ".."}:
         raise ConfigError(
-            f"{field} must be a non-empty name of letters, digits, _ or ., got {value!r}"
+            f"{field} must be a name of letters, digits, _ or . (not . or ..), got {value!r}"
         )
     return value
 

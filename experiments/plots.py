@@ -1,4 +1,7 @@
-"""Figures of an experiment (PNG, matplotlib Agg), from runs.csv and histories.jsonl alone.
+"""Figures of an experiment (PNG files), from runs.csv and histories.jsonl alone.
+
+Importing this module selects no matplotlib backend (a library must not); the
+``delta-ocp`` command and the plotting workers select Agg (files only, no display).
 
 Each ``plot_*`` function draws on ``ax`` (a new figure if None) and returns the
 Axes; :func:`write_plots` composes them into the paper's figures:
@@ -19,10 +22,6 @@ from __future__ import annotations
 
 import logging
 from pathlib import Path
-
-import matplotlib
-
-matplotlib.use("Agg")  # files only: never a window, works without a display
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -412,19 +411,32 @@ def _case_plots(config: ExperimentConfig, case: Case, case_runs, histories, fold
     plt.close(figure)
 
 
-def write_plots(config: ExperimentConfig, out_dir: str | Path) -> list[Path]:
-    """Write every figure into ``out_dir/plots`` (``plots/<case>/`` for several cases)."""
+def _plot_case(task) -> None:
+    """Worker task: one case's figures (independent of every other case's)."""
+    _case_plots(*task)
+
+
+def write_plots(config: ExperimentConfig, out_dir: str | Path, *, jobs: int = 1) -> list[Path]:
+    """Write every figure into ``out_dir/plots`` (``plots/<case>/`` for several cases).
+
+    ``jobs`` > 1 draws the cases on that many worker processes (the same files).
+    """
     from .tables import load_runs
+    from .workers import completed, effective_jobs, worker_pool
 
     out_dir = Path(out_dir)
     runs = load_runs(out_dir)
     histories = read_histories(out_dir / HISTORIES_FILE)
-    written = []
     cases = config.cases
-    for case in cases:
-        folder = out_dir / "plots" / (case.id if len(cases) > 1 else "")
+    folders = [out_dir / "plots" / (case.id if len(cases) > 1 else "") for case in cases]
+    tasks = []
+    for case, folder in zip(cases, folders, strict=True):
         folder.mkdir(parents=True, exist_ok=True)
-        _case_plots(config, case, runs[runs["case"] == case.id], histories, folder)
-        written += sorted(folder.glob("*.png"))
+        case_histories = {k: h for k, h in histories.items() if k[0] == case.id}
+        tasks.append((config, case, runs[runs["case"] == case.id], case_histories, folder))
+    n_jobs = effective_jobs(jobs, len(tasks), what="cases to plot")
+    with worker_pool(n_jobs, plotting=True) as pool:
+        for _ in completed(pool, _plot_case, tasks):
+            pass
     logger.info("plots written to %s", out_dir / "plots")
-    return written
+    return [path for folder in folders for path in sorted(folder.glob("*.png"))]

@@ -7,14 +7,17 @@ completion; :class:`~experiments.store.RunStore` sorts them at the end.
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
+import os
 import shutil
+import signal
 import sys
+import threading
 import time
 import tomllib
 from collections.abc import Iterator
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -23,14 +26,32 @@ import numpy as np
 from delta_ocp.problem import SegmentTimeProblem
 from delta_ocp.solvers.registry import solve
 
+from . import provenance
 from .config import ConfigError, ExperimentConfig
-from .store import RunStore, run_columns
+from .store import JournalError, RunStore, load_journal, run_columns
+from .workers import completed, effective_jobs, worker_pool
 
-__all__ = ["RunInterrupted", "RunOutcome", "RunSpec", "execute_run", "plan_runs", "run_experiment"]
+__all__ = [
+    "OutputWriteError",
+    "RunInterrupted",
+    "RunOutcome",
+    "RunSpec",
+    "RunTerminated",
+    "check_output_folder",
+    "execute_run",
+    "folder_lock",
+    "plan_runs",
+    "run_experiment",
+    "sigterm_as_interrupt",
+]
 
 logger = logging.getLogger(__name__)
 
 CONFIG_COPY = "config.toml"
+#: Held (flock) by the run writing the folder; see :func:`folder_lock`.
+LOCK_FILE = ".delta-ocp.lock"
+#: Kernel file systems: writing "results" there is never meant (and may do harm).
+VIRTUAL_FILE_SYSTEMS = (Path("/proc"), Path("/sys"))
 
 
 class RunInterrupted(KeyboardInterrupt):
@@ -121,34 +142,27 @@ def execute_run(spec: RunSpec) -> tuple[tuple[str, str, int], dict, dict]:
     return spec.key, row, history
 
 
-def _completed(specs: list[RunSpec], jobs: int) -> Iterator[tuple]:
-    """Yield execute_run results as they finish, in-process or on ``jobs`` processes."""
-    if jobs <= 1 or len(specs) <= 1:
-        for spec in specs:
-            yield execute_run(spec)
-        return
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
-        pending: set[Future] = {pool.submit(execute_run, spec) for spec in specs}
-        try:
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for future in done:
-                    yield future.result()
-        finally:
-            # On an interrupt, drop the queued runs; the running ones finish and are lost.
-            pool.shutdown(wait=True, cancel_futures=True)
-
-
-def _progress(total: int, enabled: bool):
+def _progress(total: int, enabled: bool, file=None):
+    """A progress bar on stderr (a terminal only) with count, elapsed time, ETA and rate."""
     from tqdm import tqdm
 
-    return tqdm(
+    class _Bar(tqdm):
+        # No monitor thread: the pools fork, and forking a process with threads can deadlock.
+        monitor_interval = 0
+
+    file = sys.stderr if file is None else file
+    return _Bar(
         total=total,
         desc="runs",
         unit="run",
-        file=sys.stderr,
-        disable=not (enabled and sys.stderr.isatty()),
+        file=file,
+        disable=not (enabled and file.isatty()),
         dynamic_ncols=True,
+        # Runs finish in bursts on several workers: the average since the start is the
+        # steadiest rate, hence ETA.
+        smoothing=0.0,
+        bar_format="{desc}: {percentage:3.0f}%|{bar}| {n_fmt}/{total_fmt} "
+        "[{elapsed}<{remaining}, {rate_fmt}]",
     )
 
 
@@ -158,13 +172,119 @@ def _check_resumable(config: ExperimentConfig, out_dir: Path) -> None:
         return
     try:
         previous = tomllib.loads(copy.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"--resume: {copy} is not valid TOML: {exc}") from exc
     if previous != tomllib.loads(config.source_text):
         raise ConfigError(
             f"--resume: the config differs from the one the run in {out_dir} started with "
             f"({copy}); run without --resume to start afresh"
         )
+
+
+def _load_resumable_journal(out_dir: Path, columns, planned) -> None:
+    """Validate the folder's journal for ``--resume`` without writing anything."""
+    try:
+        load_journal(out_dir, columns, planned)
+    except JournalError as exc:
+        raise ConfigError(f"--resume: {exc}; run without --resume to start afresh") from None
+
+
+def _exists(path: Path) -> bool:
+    return os.path.exists(path)  # False, not an error, behind a folder we may not enter
+
+
+def check_output_folder(out_dir: Path) -> None:
+    """Raise ConfigError (naming ``--out``) unless ``out_dir`` can be a writable folder.
+
+    Nothing is created: the folder and its parents are made only after every check.
+    """
+    where = f"--out {str(out_dir)!r}"
+    if _exists(out_dir) and not out_dir.is_dir():
+        raise ConfigError(f"{where} exists and is not a folder")
+    resolved = out_dir.resolve()
+    for root in VIRTUAL_FILE_SYSTEMS:
+        if resolved == root or root in resolved.parents:
+            raise ConfigError(f"{where} is under {root}, a virtual file system of the kernel")
+    existing = next(p for p in (resolved, *resolved.parents) if _exists(p))
+    if not existing.is_dir():
+        raise ConfigError(f"{where} is under {str(existing)!r}, a file, not a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ConfigError(f"{where}: the folder {str(existing)!r} is not writable")
+
+
+def _create_folder(out_dir: Path) -> None:
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(
+            f"--out {str(out_dir)!r}: cannot create the folder ({exc.strerror})"
+        ) from None
+
+
+@contextlib.contextmanager
+def folder_lock(out_dir: Path) -> Iterator[None]:
+    """Hold ``out_dir``'s lock file for the block; ConfigError if another run holds it.
+
+    The lock is an OS file lock (flock): the kernel releases it when its holder dies,
+    even by SIGKILL, so a stale lock file never blocks a later run.
+    """
+    from filelock import FileLock, Timeout
+
+    path = out_dir / LOCK_FILE
+    lock = FileLock(path, timeout=0)
+    try:
+        lock.acquire()
+    except Timeout:
+        raise ConfigError(
+            f"--out {str(out_dir)!r} is in use by another delta-ocp run (it holds {path}); "
+            "wait for it to finish or choose another --out"
+        ) from None
+    except OSError as exc:
+        raise ConfigError(
+            f"--out {str(out_dir)!r}: cannot create {path} ({exc.strerror})"
+        ) from None
+    try:
+        yield
+    finally:
+        lock.release()
+
+
+class RunTerminated(RunInterrupted):
+    """The run received SIGTERM; handled like Ctrl-C (rows kept, resumable)."""
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Within the block, SIGTERM raises :class:`RunTerminated` in the main thread.
+
+    A second SIGTERM during the clean-up takes the default action (ends the process):
+    whoever insists is obeyed. Outside the main thread (no signal handling) a no-op.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def _terminate(signum, frame):
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        raise RunTerminated("SIGTERM")
+
+    previous = signal.signal(signal.SIGTERM, _terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+class OutputWriteError(RuntimeError):
+    """Writing the output folder failed (full disk, I/O error); the journal stays resumable."""
+
+
+def _write_error(exc: OSError, out_dir: Path, store: RunStore | None) -> OutputWriteError:
+    kept = len(store.rows) if store is not None else 0
+    return OutputWriteError(
+        f"writing {exc.filename or out_dir} failed ({exc.strerror or exc}); the {kept} rows "
+        "finished so far are kept, rerun with --resume once it is fixed"
+    )
 
 
 def run_experiment(
@@ -181,10 +301,14 @@ def run_experiment(
 ) -> RunOutcome:
     """Run the config's missing rows into ``out_dir``, then write tables, plots and metadata.
 
+    Everything is validated before the folder is touched; the folder is then locked
+    (:func:`folder_lock`) for the whole run.
+
     Parameters
     ----------
     jobs : int
-        Worker processes (1: in this process).
+        Worker processes (1: in this process); capped at the number of runs (of cases,
+        for the plots) and at :data:`~experiments.workers.MAX_JOBS_PER_CORE` per core.
     resume : bool
         Keep the rows already in ``out_dir/runs.csv`` and run only the missing keys.
     plots : bool, optional
@@ -197,53 +321,102 @@ def run_experiment(
     Raises
     ------
     ConfigError
-        If ``resume`` and the folder was started with a different config.
+        If ``jobs < 1``, ``out_dir`` cannot be a writable folder, another run holds it,
+        or ``resume`` and the folder holds another config's or a damaged journal.
     RunInterrupted
-        On Ctrl-C or the test hook; the rows written so far are kept.
+        On Ctrl-C, SIGTERM (:class:`RunTerminated`, within :func:`sigterm_as_interrupt`)
+        or the test hook; the rows written so far are kept.
+    OutputWriteError
+        If writing fails midway (e.g. a full disk); the rows written so far are kept.
     """
-    # Imported here: matplotlib and pandas cost a second that `ik`/`check` need not pay.
-    from . import plots as plotting
-    from . import provenance, tables
-
     start = time.perf_counter()
     out_dir = Path(out_dir)
+    if jobs < 1:
+        raise ConfigError(f"jobs must be >= 1, got {jobs}")
+    check_output_folder(out_dir)
+    specs = plan_runs(config)
+    n_segments = max(len(case.task.degrees) for case in config.cases)
+    columns = run_columns(n_segments)
+    planned = {spec.key for spec in specs}
     if resume:
         _check_resumable(config, out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+        _load_resumable_journal(out_dir, columns, planned)
+    _create_folder(out_dir)
+    with folder_lock(out_dir):
+        store = None
+        try:
+            if resume:  # again under the lock: a run that held it may have changed the folder
+                _check_resumable(config, out_dir)
+            _write_config_copy(config, config_path, out_dir)
+            try:
+                store = RunStore(
+                    out_dir, columns, stable_sort_key(config), resume=resume, valid_keys=planned
+                )
+            except JournalError as exc:
+                raise ConfigError(f"--resume: {exc}") from None
+            todo = [spec for spec in specs if spec.key not in store.done]
+            written = _execute_runs(todo, store, jobs, progress, stop_after_rows)
+            _write_outputs(config, out_dir, store, jobs, plots)
+            wall_time_s = time.perf_counter() - start
+            provenance.write_meta(out_dir, command_line=command_line, wall_time_s=wall_time_s)
+        except OSError as exc:
+            raise _write_error(exc, out_dir, store) from exc
+    return RunOutcome(out_dir, len(store.rows), written, wall_time_s)
+
+
+def _write_config_copy(config: ExperimentConfig, config_path, out_dir: Path) -> None:
     if config_path is not None:
         shutil.copyfile(config_path, out_dir / CONFIG_COPY)
     else:
         (out_dir / CONFIG_COPY).write_text(config.source_text, encoding="utf-8")
-    specs = plan_runs(config)
-    n_segments = max(len(case.task.degrees) for case in config.cases)
-    store = RunStore(out_dir, run_columns(n_segments), stable_sort_key(config), resume=resume)
-    todo = [spec for spec in specs if spec.key not in store.done]
+
+
+def _execute_runs(
+    todo: list[RunSpec], store: RunStore, jobs: int, progress: bool, stop_after_rows
+) -> int:
+    """Run ``todo`` on up to ``jobs`` workers into ``store``; return the rows written."""
+    n_jobs = effective_jobs(jobs, len(todo))
     logger.info(
-        "%d runs planned, %d already in %s, %d to run on %d job(s)",
-        len(specs),
-        len(specs) - len(todo),
-        out_dir,
+        "%d runs already in %s, %d to run on %d job(s)",
+        len(store.done),
+        store.out_dir,
         len(todo),
-        jobs,
+        n_jobs,
     )
     written = 0
-    with _progress(len(todo), progress) as bar:
-        for key, row, history in _completed(todo, jobs):
-            store.append(key, row, history)
-            written += 1
-            bar.update(1)
-            logger.debug(
-                "finished %s: total %.6g s, %s",
-                key,
-                row.get("total_time_s", math.nan),
-                row["status"],
-            )
-            if stop_after_rows is not None and written >= stop_after_rows and written < len(todo):
-                raise RunInterrupted(f"stopped after {written} rows (stop_after_rows hook)")
+    # The pool starts before the bar so that no bar thread exists when the workers fork.
+    with store, worker_pool(n_jobs) as pool, _progress(len(todo), progress) as bar:
+        with _logging_beside(bar):
+            for key, row, history in completed(pool, execute_run, todo):
+                store.append(key, row, history)
+                written += 1
+                bar.update(1)
+                logger.debug(
+                    "finished %s: total %.6g s, %s",
+                    key,
+                    row.get("total_time_s", math.nan),
+                    row["status"],
+                )
+                if stop_after_rows is not None and stop_after_rows <= written < len(todo):
+                    raise RunInterrupted(f"stopped after {written} rows (stop_after_rows hook)")
+    return written
+
+
+def _logging_beside(bar):
+    """Route log lines around the progress bar when it is shown (else leave logging alone)."""
+    if bar.disable:
+        return contextlib.nullcontext()
+    from tqdm.contrib.logging import logging_redirect_tqdm
+
+    return logging_redirect_tqdm(tqdm_class=type(bar))
+
+
+def _write_outputs(config, out_dir: Path, store: RunStore, jobs: int, plots) -> None:
+    # Imported here: matplotlib and pandas cost a second that `ik`/`check` need not pay.
+    from . import plots as plotting
+    from . import tables
+
     store.finalize()
     if config.plots if plots is None else plots:
-        plotting.write_plots(config, out_dir)
+        plotting.write_plots(config, out_dir, jobs=jobs)
     tables.write_tables(config, out_dir)  # after the plots: report.md links the figures
-    wall_time_s = time.perf_counter() - start
-    provenance.write_meta(out_dir, command_line=command_line, wall_time_s=wall_time_s)
-    return RunOutcome(out_dir, len(store.rows), written, wall_time_s)
