@@ -31,7 +31,7 @@ import io
 import json
 import math
 import os
-import tempfile
+import secrets
 import time
 from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass, field
@@ -236,7 +236,9 @@ def _fsync_folder(folder: Path) -> None:
 
 def _replace(path: Path, text: str) -> None:
     # A unique temp name: two writers (should the folder lock be bypassed) never share one.
-    descriptor, temp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    # os.open with 0o666, not mkstemp: the file gets the umask's permissions, not 0600.
+    temp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
+    descriptor = os.open(temp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
     try:
         with open(descriptor, "w", encoding="utf-8", newline="") as handle:
             handle.write(text)
