@@ -7,6 +7,7 @@ Modules, one concept each:
 - :mod:`~experiments.runner`: plan case × solver × seed runs, execute them (``jobs``
   processes), resumable.
 - :mod:`~experiments.store`: the durable run journal (``runs.csv``, ``histories.jsonl``).
+- :mod:`~experiments.workers`: worker pools whose processes never outlive the run.
 - :mod:`~experiments.tables`: ``summary.csv``, the paper's Tables 2 and 3 side by side,
   the reduction against 0.1 s per segment, ``report.md``.
 - :mod:`~experiments.plots`: the paper's figures, regenerated from the CSV/JSONL files.

@@ -69,20 +69,25 @@ def _alive(pid: int) -> bool:
 
 
 def _start(config: Path, out: Path, *extra: str) -> subprocess.Popen:
+    """Start ``delta-ocp run`` in a subprocess; its stderr goes to ``<out>.stderr``.
+
+    A file, not a pipe: an orphaned worker would hold a pipe open and hang the reader.
+    """
     command = [sys.executable, "-m", "experiments", "run", str(config), "--out", str(out)]
-    return subprocess.Popen(
-        [*command, *extra],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-        cwd=config.parent,
-    )
+    with open(out.with_suffix(".stderr"), "w") as stderr:
+        return subprocess.Popen(
+            [*command, *extra], stdout=subprocess.DEVNULL, stderr=stderr, cwd=config.parent
+        )
+
+
+def _stderr(out: Path) -> str:
+    return out.with_suffix(".stderr").read_text()
 
 
 def _wait_for_rows(process: subprocess.Popen, out: Path, n_rows: int, timeout_s=60.0) -> None:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
-        assert process.poll() is None, process.stderr.read()
+        assert process.poll() is None, _stderr(out)
         runs = out / "runs.csv"
         if runs.exists() and len(read_runs(runs)[1]) >= n_rows:
             return
@@ -118,7 +123,7 @@ def test_killed_run_leaves_no_worker_and_resumes_to_the_same_rows(tmp_path, long
     assert len(worker_pids) == 2
     process.send_signal(signum)
     code = process.wait(timeout=20)
-    err = process.stderr.read()
+    err = _stderr(out)
     deadline = time.monotonic() + 5.0
     while any(map(_alive, worker_pids)) and time.monotonic() < deadline:
         time.sleep(0.05)
@@ -158,7 +163,8 @@ def pool_sizes(monkeypatch):
     class RecordingPool(workers.ProcessPoolExecutor):
         def __init__(self, max_workers=None, **kwargs):
             sizes.append(max_workers)
-            super().__init__(max_workers=max_workers, **kwargs)
+            # At most 2 real workers, whatever was asked: a regression must not fork 10,000.
+            super().__init__(max_workers=min(max_workers, 2), **kwargs)
 
     monkeypatch.setattr(workers, "ProcessPoolExecutor", RecordingPool)
     return sizes
@@ -213,7 +219,7 @@ def test_a_second_run_into_a_held_folder_is_refused(tmp_path, long_reference, ca
         assert main(command) == 2
         line = _one_error_line(capsys.readouterr().err)
         assert "in use by another delta-ocp run" in line and str(out) in line
-    assert first.wait(timeout=120) == 0, first.stderr.read()
+    assert first.wait(timeout=120) == 0, _stderr(out)
     _, rows = read_csv(out / "runs.csv")
     assert numbers_only(rows) == numbers_only(reference_rows)
     assert (out / "config.toml").read_text() == config.read_text()
@@ -314,9 +320,9 @@ def _damage_header(out: Path) -> None:
 
 
 def _damage_case(out: Path) -> None:
-    lines = (out / "runs.csv").read_text().splitlines(keepends=True)
-    lines[2] = lines[2].replace("task0-limits0", "elsewhere", 1)
-    (out / "runs.csv").write_text("".join(lines))
+    """Rows (and their histories) of another config's case: a journal copied in."""
+    for name in ("runs.csv", "histories.jsonl"):
+        (out / name).write_text((out / name).read_text().replace("task0-limits0", "elsewhere"))
 
 
 def _damage_seed(out: Path) -> None:
@@ -352,7 +358,8 @@ def test_resume_refuses_a_bad_journal_and_writes_nothing(tmp_path, capsys, damag
     config = tiny_config(tmp_path)
     out = tmp_path / "out"
     assert main(["run", str(config), "--out", str(out)]) == 0
-    (out / LOCK_FILE).unlink()  # so that a lock taken before validating would show
+    # Removed so that a lock taken before validating would show in the snapshot.
+    (out / LOCK_FILE).unlink(missing_ok=True)
     damage(out)
     before = _snapshot(out)
     capsys.readouterr()
