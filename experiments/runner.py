@@ -347,13 +347,13 @@ def run_experiment(
         try:
             if resume:  # again under the lock: a run that held it may have changed the folder
                 _check_resumable(config, out_dir)
-            _write_config_copy(config, config_path, out_dir)
-            try:
+            try:  # validates the journal (again, under the lock) before rewriting it
                 store = RunStore(
                     out_dir, columns, stable_sort_key(config), resume=resume, valid_keys=planned
                 )
             except JournalError as exc:
                 raise ConfigError(f"--resume: {exc}") from None
+            _write_config_copy(config, config_path, out_dir)
             todo = [spec for spec in specs if spec.key not in store.done]
             written = _execute_runs(todo, store, jobs, progress, stop_after_rows)
             _write_outputs(config, out_dir, store, jobs, plots)
