@@ -3,8 +3,9 @@
 Exit codes of ``run`` (one line on stderr for each but 0):
 
 - 0: done;
-- 1: writing the output failed midway (e.g. a full disk): ``error: writing ...``;
-  the rows finished so far are kept, rerun with ``--resume`` once it is fixed;
+- 1: writing the output failed midway (e.g. a full disk): ``error: writing ...``,
+  or a worker process died abruptly (e.g. out of memory); the rows finished so
+  far are kept, rerun with ``--resume`` once it is fixed;
 - 2: bad input (``error: ...`` naming the field and the value), nothing written:
   a bad config or option, an unusable ``--out`` (empty, a file, under a file,
   ``/proc`` or ``/sys``, not writable), an ``--out`` another run is writing
@@ -30,7 +31,7 @@ import numpy as np
 from delta_ocp import DeltaOCPError, inverse_kinematics
 
 from .config import ConfigError, ExperimentConfig, load_config, parse_config
-from .runner import OutputWriteError, RunTerminated
+from .runner import OutputWriteError, RunTerminated, WorkerDied
 
 __all__ = ["default_config_text", "main", "resolve_config"]
 
@@ -355,7 +356,7 @@ def main(argv: list[str] | None = None) -> int:
         message = " ".join(str(exc).split())
         print(f"error: {message}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except OutputWriteError as exc:
+    except (OutputWriteError, WorkerDied) as exc:
         print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
         return EXIT_WRITE_FAILED
     except KeyboardInterrupt as exc:

@@ -18,6 +18,7 @@ import threading
 import time
 import tomllib
 from collections.abc import Iterator
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,6 +38,7 @@ __all__ = [
     "RunOutcome",
     "RunSpec",
     "RunTerminated",
+    "WorkerDied",
     "check_output_folder",
     "execute_run",
     "folder_lock",
@@ -279,6 +281,10 @@ class OutputWriteError(RuntimeError):
     """Writing the output folder failed (full disk, I/O error); the journal stays resumable."""
 
 
+class WorkerDied(RuntimeError):
+    """A worker process ended abruptly (killed, out of memory); the journal stays resumable."""
+
+
 def _write_error(exc: OSError, out_dir: Path, store: RunStore | None) -> OutputWriteError:
     kept = len(store.rows) if store is not None else 0
     return OutputWriteError(
@@ -328,6 +334,8 @@ def run_experiment(
         or the test hook; the rows written so far are kept.
     OutputWriteError
         If writing fails midway (e.g. a full disk); the rows written so far are kept.
+    WorkerDied
+        If a worker process ends abruptly (e.g. out of memory); the rows are kept.
     """
     start = time.perf_counter()
     out_dir = Path(out_dir)
@@ -355,8 +363,14 @@ def run_experiment(
                 raise ConfigError(f"--resume: {exc}") from None
             _write_config_copy(config, config_path, out_dir)
             todo = [spec for spec in specs if spec.key not in store.done]
-            written = _execute_runs(todo, store, jobs, progress, stop_after_rows)
-            _write_outputs(config, out_dir, store, jobs, plots)
+            try:
+                written = _execute_runs(todo, store, jobs, progress, stop_after_rows)
+                _write_outputs(config, out_dir, store, jobs, plots)
+            except BrokenProcessPool as exc:
+                raise WorkerDied(
+                    f"a worker process died abruptly ({exc}); the {len(store.rows)} rows "
+                    "finished so far are kept, rerun with --resume"
+                ) from exc
             wall_time_s = time.perf_counter() - start
             provenance.write_meta(out_dir, command_line=command_line, wall_time_s=wall_time_s)
         except OSError as exc:

@@ -152,6 +152,32 @@ def test_pool_initializer_ties_the_worker_to_its_parent(monkeypatch):
     assert exits == [1]
 
 
+def _worker_dies_on_seed_one(spec):
+    """execute_run, except that the worker given seed 1 dies as if out of memory."""
+    from experiments.runner import execute_run
+
+    if spec.seed == 1:
+        os._exit(137)
+    return execute_run(spec)
+
+
+def test_a_dying_worker_is_one_line_and_keeps_the_rows(tmp_path, monkeypatch, capsys):
+    import experiments.runner as runner
+
+    config = tiny_config(tmp_path)
+    out = tmp_path / "out"
+    monkeypatch.setattr(runner, "execute_run", _worker_dies_on_seed_one)
+    assert main(["run", str(config), "--out", str(out), "--jobs", "2"]) == 1
+    line = _one_error_line(capsys.readouterr().err)
+    assert "worker process died" in line and "--resume" in line
+    monkeypatch.undo()
+    assert main(["run", str(config), "--out", str(out), "--resume"]) == 0
+    assert main(["run", str(config), "--out", str(tmp_path / "full")]) == 0
+    assert numbers_only(read_csv(out / "runs.csv")[1]) == numbers_only(
+        read_csv(tmp_path / "full" / "runs.csv")[1]
+    )
+
+
 # --- 2. --jobs is capped ------------------------------------------------------------------------
 
 
