@@ -31,7 +31,13 @@ import numpy as np
 from delta_ocp import DeltaOCPError, inverse_kinematics
 
 from .config import ConfigError, ExperimentConfig, load_config, parse_config
-from .runner import OutputWriteError, RunTerminated, WorkerDied
+from .runner import (
+    OutputWriteError,
+    RunTerminated,
+    WorkerDied,
+    run_experiment,
+    sigterm_as_interrupt,
+)
 
 __all__ = ["default_config_text", "main", "resolve_config"]
 
@@ -174,7 +180,6 @@ def output_folder(out: str | None, config_name: str) -> Path:
 
 
 def _command_run(args, argv) -> int:
-    from .runner import run_experiment, sigterm_as_interrupt
     from .tables import SUMMARY_FILE
 
     if args.jobs < 1:
