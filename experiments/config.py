@@ -61,7 +61,6 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from types import MappingProxyType
 
 import numpy as np
 
@@ -287,7 +286,7 @@ def parse_config(text: str) -> ExperimentConfig:
         case.id: _wrap(f"case {case.id}", lambda case=case: build_problem(robot, case))
         for case in config.cases
     }
-    return dataclasses.replace(config, problems=MappingProxyType(problems))
+    return dataclasses.replace(config, problems=problems)
 
 
 def _check_keys(where, table, *, required, allowed, either=False) -> None:
@@ -316,9 +315,10 @@ def _wrap(field, build):
 
 
 def _name(field, value) -> str:
-    if not isinstance(value, str) or not _NAME_PATTERN.match(value):
+    # "." and ".." match the pattern but are not names: as a folder they escape results/<name>.
+    if not isinstance(value, str) or not _NAME_PATTERN.match(value) or value in {".", ".."}:
         raise ConfigError(
-            f"{field} must be a non-empty name of letters, digits, _ or ., got {value!r}"
+            f"{field} must be a name of letters, digits, _ or . (not . or ..), got {value!r}"
         )
     return value
 
