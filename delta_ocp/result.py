@@ -91,6 +91,8 @@ class OptimizationResult:
     info : dict               solver-specific extras (IPOPT return status, starts...)
     certificate : Certificate or None   the full exact verdict (None: no motion)
     trajectory : PiecewisePolynomial or None   the motion certified
+    segment_times_s : ndarray (n,) or None   the spline's segment times (None for answers
+        that are motions of their own: the optimal control bound, TOPP-RA, Ruckig)
     """
 
     x: np.ndarray
@@ -111,3 +113,4 @@ class OptimizationResult:
     info: dict = field(default_factory=dict)
     certificate: object | None = field(default=None, repr=False)
     trajectory: object | None = field(default=None, repr=False)
+    segment_times_s: np.ndarray | None = field(default=None, repr=False)

@@ -275,11 +275,13 @@ def plot_solver_boxes(
 
 
 def _best_times(case_runs, n: int) -> np.ndarray | None:
-    feasible = case_runs[case_runs["feasible"]]
+    """The certified best spline answer's times (rows without t_k are motions of their own)."""
+    columns = [f"t_{k + 1}" for k in range(n)]
+    feasible = case_runs[case_runs["feasible"]].dropna(subset=columns)
     if feasible.empty:
         return None
     best = feasible.sort_values(["total_time_s", "seed"], kind="stable").iloc[0]
-    return best[[f"t_{k + 1}" for k in range(n)]].to_numpy(float)
+    return best[columns].to_numpy(float)
 
 
 def _case_plots(config: ExperimentConfig, case: Case, case_runs, histories, folder: Path):

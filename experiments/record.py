@@ -16,6 +16,14 @@ __all__ = ["RunRecord"]
 _NAN = math.nan
 
 
+def _segment_times(result) -> tuple[float, ...]:
+    # Only a spline answer has segment times; a motion of its own (optimal control,
+    # TOPP-RA, Ruckig) leaves t_k empty so nothing rebuilds a spline from its phases.
+    if result.segment_times_s is None:
+        return ()
+    return tuple(float(t) for t in np.ravel(result.segment_times_s))
+
+
 @dataclass(frozen=True)
 class RunRecord:
     """The outcome of one (case, solver label, seed) run; angles in degrees (a table edge)."""
@@ -72,7 +80,7 @@ class RunRecord:
             return cls(**common)
         return cls(
             **common,
-            segment_times_s=tuple(float(t) for t in np.ravel(result.x)),
+            segment_times_s=_segment_times(result),
             total_time_s=float(result.fun),
             max_velocity_rad_s=certificate.peak_velocity_rad_s,
             max_acceleration_rad_s2=certificate.peak_acceleration_rad_s2,

@@ -98,12 +98,29 @@ class RunOutcome:
     wall_time_s: float
 
 
+def runnable_solvers(config: ExperimentConfig) -> list[SolverConfig]:
+    """The configured solvers whose optional packages are installed; one line per skipped one."""
+    runnable = []
+    for solver in config.solvers:
+        missing = solver.spec.missing_dependency()
+        if missing:
+            logger.warning("skipping [solvers.%s]: %s", solver.name, missing)
+        else:
+            runnable.append(solver)
+    return runnable
+
+
 def plan_runs(config: ExperimentConfig) -> list[RunSpec]:
-    """Return every run of the config in the stable order (case, solver, seed)."""
+    """Return every run of the config in the stable order (case, solver, seed).
+
+    A solver whose optional dependency is missing is skipped (one warning line each);
+    the other rows run as usual.
+    """
+    solvers = runnable_solvers(config)
     specs = []
     for case in config.cases:
         problem = config.problem(case)
-        for solver in config.solvers:
+        for solver in solvers:
             specs.extend(RunSpec(case.id, solver, seed, problem) for seed in solver.seeds)
     return specs
 

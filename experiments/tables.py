@@ -148,7 +148,7 @@ def table3(config: ExperimentConfig, runs: pd.DataFrame) -> pd.DataFrame:
             )
         case_runs = runs[runs["case"] == case.id]
         for solver, group in case_runs.groupby("solver", sort=False):
-            feasible = group[group["feasible"]]
+            feasible = group[group["feasible"]].dropna(subset=t_columns)  # spline answers
             if len(feasible):
                 best = feasible.sort_values(["total_time_s", "seed"], kind="stable").iloc[0]
                 times = best[t_columns].to_numpy(float)

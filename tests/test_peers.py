@@ -101,7 +101,11 @@ def test_ruckig_jerk_limit_and_pick_to_place_reference():
     assert limited.success and limited.fun > unlimited.fun
     assert limited.jerk_ratio <= 1.0 + 1e-9
     direct = dk.solve(_paper(), "ruckig", options={"mode": "pick_to_place"})
-    assert direct.success and "ignores the path" in direct.message
+    # A reference that ignores the path is no solution of the task: the certificate
+    # cannot see the key points, so it reports it infeasible (its time is the reference).
+    assert not direct.success and "ignores the path" in direct.message
+    assert direct.certificate.key_point_violation == np.inf
+    assert direct.max_violation <= 1e-9  # every rate limit is met
     assert direct.trajectory.key_point_breaks is None and direct.fun < unlimited.fun
 
 
@@ -240,3 +244,32 @@ def test_peer_options_fail_in_one_line_naming_the_field(solver, options, named):
     with pytest.raises(DeltaOCPError, match=named) as raised:
         dk.solve(_paper(), solver, options=options)
     assert "\n" not in str(raised.value)
+
+
+def test_runner_skips_a_peer_whose_extra_is_missing(tmp_path, monkeypatch, capsys):
+    """Hide cma: the run writes every other row, says which extra to install, exits 0."""
+    import importlib.util
+    import sys
+
+    from experiments.cli import main
+    from experiments.store import read_runs
+
+    real_find_spec = importlib.util.find_spec
+    monkeypatch.setitem(sys.modules, "cma", None)
+    monkeypatch.setattr(
+        importlib.util,
+        "find_spec",
+        lambda name, *a: None if name == "cma" else real_find_spec(name, *a),
+    )
+    config = tmp_path / "c.toml"
+    config.write_text(
+        'name = "skip"\nplots = false\n[task]\npoints_mm = [[-150, 0, 750], [-150, 0, 800], '
+        "[0, 0, 850], [150, 0, 800], [150, 0, 750]]\n[limits]\nmax_velocity_rad_s = 10.0\n"
+        "[solvers.improved_pso]\nseeds = 1\nparticles = 4\niterations = 3\n"
+        "[solvers.cma_es]\nseeds = 1\n"
+    )
+    assert main(["run", str(config), "--out", str(tmp_path / "o")]) == 0
+    _, rows = read_runs(tmp_path / "o" / "runs.csv")
+    assert [r["solver"] for r in rows] == ["improved_pso"]
+    skipped = [line for line in capsys.readouterr().err.splitlines() if "cma_es" in line]
+    assert len(skipped) == 1 and 'pip install "delta-ocp[peers]"' in skipped[0]

@@ -49,8 +49,8 @@ class Certificate:
     joint_range_violation : float
         max(lower - min angle, max angle - upper) / (upper - lower) over the joints.
     key_point_violation : float
-        Largest |q(key-point time) - knot| / range width (only the ends if the motion
-        does not say where its key points are).
+        Largest |q(key-point time) - knot| / range width; inf when the motion does not
+        say where its key points are and the task has interior ones.
     rest_violation : float
         Largest |q'| at the start and the end / velocity limit.
     time_bounds_violation : float
@@ -100,6 +100,21 @@ def _rate_ratios(peaks, limits) -> tuple[float, float, float]:
     return tuple(ratios)
 
 
+def _key_point_violation(trajectory, knots) -> float:
+    """Largest |q - knot| at the key points, rad; inf if the motion cannot show it passes them.
+
+    A motion that does not say where its key points are (``key_point_breaks`` None)
+    is checked at its ends only when the task has no interior key point; otherwise it
+    is not a solution of the task (e.g. a pick-to-place reference that ignores the path).
+    """
+    positions = trajectory.key_point_positions()
+    if positions is None or positions.shape != knots.shape:
+        if knots.shape[0] > 2:
+            return float("inf")
+        positions = trajectory.position(trajectory.breakpoints_s[[0, -1]])
+    return float(np.max(np.abs(positions - knots)))
+
+
 def certify(problem, trajectory, segment_times_s=None) -> Certificate:
     """Return the exact :class:`Certificate` of ``trajectory`` for ``problem``.
 
@@ -118,11 +133,7 @@ def certify(problem, trajectory, segment_times_s=None) -> Certificate:
     low, high = trajectory.angle_range()
     range_violation = float(np.max(np.maximum(lower - low, high - upper)) / width)
     knots = problem.knots_rad
-    positions = trajectory.key_point_positions()
-    if positions is None or positions.shape != knots.shape:
-        ends = trajectory.position(trajectory.breakpoints_s[[0, -1]])
-        positions, knots = ends, knots[[0, -1]]
-    key_violation = float(np.max(np.abs(positions - knots)) / width)
+    key_violation = _key_point_violation(trajectory, knots) / width
     end_rates = np.abs(trajectory.velocity(trajectory.breakpoints_s[[0, -1]]))
     rest_violation = float(np.max(end_rates / problem.limits.max_velocity_rad_s))
     bounds_violation = float("nan")

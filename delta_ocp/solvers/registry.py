@@ -192,4 +192,5 @@ def certified_result(
         info=dict(raw.info),
         certificate=certificate,
         trajectory=raw.trajectory,
+        segment_times_s=raw.segment_times_s,
     )
