@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from delta_ocp import inverse_kinematics
+from delta_ocp.check.lower_bound import per_joint_lower_bound
 
 from . import paper
 from .config import Case, ExperimentConfig
@@ -60,32 +61,56 @@ def _gap_pct(value, best):
     return 100.0 * (value - best) / best if np.isfinite(best) and best > 0 else np.nan
 
 
-def summary_table(runs: pd.DataFrame) -> pd.DataFrame:
-    """Return one row per case × solver (in runs.csv order) of the statistics above."""
+def _case_references(runs: pd.DataFrame, case: str, ocp_labels) -> dict[str, float]:
+    """Best certified spline answer (rows with t_1) and best certified OCP bound of a case."""
+    certified = runs[(runs["case"] == case) & runs["feasible"]]
+    spline = certified.dropna(subset=["t_1"]) if "t_1" in certified else certified
+    ocp = certified[certified["solver"].isin(ocp_labels)]
+    best = lambda frame: float(frame["total_time_s"].min()) if len(frame) else np.nan  # noqa: E731
+    return {"spline": best(spline), "ocp": best(ocp)}
+
+
+def summary_table(runs: pd.DataFrame, config: ExperimentConfig | None = None) -> pd.DataFrame:
+    """Return one row per case × solver (in runs.csv order) of the statistics above.
+
+    The gap compares like with like: a solver's median against the best certified
+    *spline* answer of the case (rows with segment times), so the optimal control bound
+    and retimed motions, which are other families, do not shift it. With ``config``, the
+    median's ratio to the optimal control bound (solver ``ocp``, when run) and to the
+    per-joint lower bound is added.
+    """
+    ocp_labels = [s.name for s in config.solvers if s.solver == "ocp"] if config else []
+    bounds = {}
+    if config is not None:
+        for case in config.cases:
+            problem = config.problem(case)
+            bounds[case.id] = per_joint_lower_bound(problem.knots_rad, problem.limits).bound_s
     rows = []
     for (case, solver), group in runs.groupby(["case", "solver"], sort=False):
         feasible = group["feasible"]
         # Statistics of the motion time count certified runs only: an infeasible run's
         # shorter time is not an achievement (its share shows in feasible_fraction).
         total = group.loc[feasible, "total_time_s"].astype(float)
-        case_best = runs.loc[(runs["case"] == case) & runs["feasible"], "total_time_s"].min()
+        reference = _case_references(runs, case, ocp_labels)
         median = float(total.median()) if len(total) else np.nan
-        rows.append(
-            {
-                "case": case,
-                "solver": solver,
-                "runs": len(group),
-                "feasible_fraction": float(feasible.mean()),
-                "best_certified_total_time_s": float(total.min()) if len(total) else np.nan,
-                "median_certified_total_time_s": median,
-                "worst_certified_total_time_s": float(total.max()) if len(total) else np.nan,
-                "std_certified_total_time_s": float(total.std(ddof=0)) if len(total) else np.nan,
-                "max_violation_worst": float(group["max_violation"].max()),
-                "median_wall_time_s": float(group["wall_time_s"].median()),
-                "median_n_evaluations": float(group["n_evaluations"].median()),
-                "gap_median_to_best_certified_pct": _gap_pct(median, float(case_best)),
-            }
-        )
+        row = {
+            "case": case,
+            "solver": solver,
+            "runs": len(group),
+            "feasible_fraction": float(feasible.mean()),
+            "best_certified_total_time_s": float(total.min()) if len(total) else np.nan,
+            "median_certified_total_time_s": median,
+            "worst_certified_total_time_s": float(total.max()) if len(total) else np.nan,
+            "std_certified_total_time_s": float(total.std(ddof=0)) if len(total) else np.nan,
+            "max_violation_worst": float(group["max_violation"].max()),
+            "median_wall_time_s": float(group["wall_time_s"].median()),
+            "median_n_evaluations": float(group["n_evaluations"].median()),
+            "gap_median_to_best_certified_pct": _gap_pct(median, reference["spline"]),
+        }
+        if config is not None:
+            row["median_over_ocp_bound"] = median / reference["ocp"]
+            row["median_over_joint_lower_bound"] = median / bounds.get(case, np.nan)
+        rows.append(row)
     return pd.DataFrame(rows)
 
 
@@ -231,7 +256,7 @@ def write_tables(config: ExperimentConfig, out_dir: str | Path) -> dict[str, pd.
     out_dir = Path(out_dir)
     runs = load_runs(out_dir)
     frames = {
-        SUMMARY_FILE: summary_table(runs),
+        SUMMARY_FILE: summary_table(runs, config),
         TABLE2_FILE: table2(config),
         TABLE3_FILE: table3(config, runs),
         REDUCTION_FILE: reduction_table(config, runs),

@@ -112,3 +112,16 @@ def test_default_run_from_any_directory(tmp_path):
     for new, old in zip(rows, reference, strict=True):
         assert new["feasible"] == old["feasible"], (new["case"], new["solver"], new["seed"])
         assert float(new["total_time_s"]) == pytest.approx(float(old["total_time_s"]), rel=1e-9)
+
+
+def test_gap_compares_spline_answers_only():
+    """A faster motion of another family (no t_k: e.g. the optimal control bound) must not
+    become the reference of the optimisers' gap."""
+    runs = hand_runs()
+    runs["t_1"] = [0.1, 0.1, 0.1, 0.1, 0.1]
+    extra = runs.iloc[:1].copy()
+    extra[["solver", "total_time_s", "t_1"]] = ["ocp", 0.125, np.nan]
+    summary = summary_table(pd.concat([runs, extra], ignore_index=True)).set_index("solver")
+    # Best certified spline answer is q's 0.25: p's median 0.35 is 40 % above it.
+    assert summary.loc["p", "gap_median_to_best_certified_pct"] == pytest.approx(40.0)
+    assert summary.loc["q", "gap_median_to_best_certified_pct"] == pytest.approx(0.0)
