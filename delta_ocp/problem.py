@@ -128,7 +128,7 @@ def paper_problem(
     max_acceleration_rad_s2: float | None = None,
     time_bounds_s: tuple[float, float] = (0.05, 0.1),
 ) -> SegmentTimeProblem:
-    """Return the paper's 4-3-3-4 problem as docs/paper.md reads it (10 rad/s, t_i in [0.05, 0.1] s)."""
+    """Return the paper's 4-3-3-4 problem as docs/paper.md reads it (10 rad/s, 0.05..0.1 s)."""
     return SegmentTimeProblem(
         key_points_mm=np.array(PAPER_KEY_POINTS_MM),
         limits=KinematicLimits(max_velocity_rad_s, max_acceleration_rad_s2),

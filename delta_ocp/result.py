@@ -14,7 +14,8 @@ class SolverStatus(enum.Enum):
     """How a solve ended. Feasibility is always judged by the exact checker."""
 
     SUCCESS = "success"  # certified feasible (max_violation <= tolerance)
-    INFEASIBLE = "infeasible"  # no certified-feasible point found
+    INFEASIBLE = "infeasible"  # no certified-feasible point found (IPOPT: relaxation infeasible)
+    NOT_CERTIFIED = "not_certified"  # no certified point, and infeasibility not shown either
     SOLVER_ERROR = "solver_error"  # the solver failed (exception, IPOPT error status)
 
 

@@ -47,6 +47,8 @@ __all__ = [
     "build_coefficient_function",
     "solve_coefficients",
     "spline_structure",
+    "symbolic_condition_matrix",
+    "symbolic_condition_residual",
 ]
 
 DEFAULT_DEGREES = (4, 3, 3, 4)
@@ -432,13 +434,14 @@ def build_coefficient_function(degrees=DEFAULT_DEGREES, n_joints: int = 3) -> ca
     """Return ``spline_coefficients(segment_times_s[n], knots_rad[n+1, J]) -> coefficients[N, J]``.
 
     The stacked normalised coefficients (segment k at rows offsets[k]:offsets[k+1],
-    lowest power first), from the same A0/A1/A2 structure as the NumPy solve.
+    lowest power first): the root of :func:`symbolic_condition_residual`, the same
+    conditions the segment-time NLP imposes as equality rows.
     """
     structure = spline_structure(tuple(degrees))
     n = structure.n_segments
     times = ca.SX.sym("segment_times_s", n)
     knots = ca.SX.sym("knots_rad", n + 1, n_joints)
-    matrix = symbolic_matrix(structure, times)
+    matrix = symbolic_condition_matrix(structure, times)
     coefficients = ca.solve(matrix, ca.DM(structure.select) @ knots)
     return ca.Function(
         "spline_coefficients",
@@ -449,10 +452,32 @@ def build_coefficient_function(degrees=DEFAULT_DEGREES, n_joints: int = 3) -> ca
     )
 
 
-def symbolic_matrix(structure: SplineStructure, times) -> ca.SX:
-    """Return A(t) as a CasADi expression of the (n,) symbolic segment times."""
-    matrix = ca.DM(structure.a0)
+def symbolic_condition_matrix(structure: SplineStructure, times) -> ca.SX:
+    """Return the condition matrix as a CasADi expression, polynomial in the (n,) times.
+
+    Row for row the A(t) of the NumPy solve, except that each continuity row at knot k
+    is multiplied by t_{k+1} (velocity) or t_{k+1}^2 (acceleration):
+
+        t_{k+1} p_k'(1) - t_k p_{k+1}'(0) = 0,   t_{k+1}^2 p_k''(1) - t_k^2 p_{k+1}''(0) = 0.
+
+    Scaling a row does not change the solution, and without the ratios t_k / t_{k+1}
+    every entry is a polynomial, which keeps an NLP's derivatives cheap and smooth.
+    """
+    matrix = ca.SX(ca.DM(structure.a0))
     for k in range(structure.n_segments - 1):
-        ratio = times[k] / times[k + 1]
-        matrix = matrix + ratio * ca.DM(structure.a1[k]) + ratio**2 * ca.DM(structure.a2[k])
+        for power, part in ((1, structure.a1[k]), (2, structure.a2[k])):
+            for row in np.flatnonzero(np.any(part != 0.0, axis=1)):
+                matrix[row, :] = times[k + 1] ** power * ca.DM(
+                    structure.a0[row : row + 1, :]
+                ) + times[k] ** power * ca.DM(part[row : row + 1, :])
     return matrix
+
+
+def symbolic_condition_residual(structure: SplineStructure, times, coefficients, knots) -> ca.SX:
+    """Return M(t) C - S q_knots, (N, J): zero exactly when C are the spline's coefficients.
+
+    ``M`` is :func:`symbolic_condition_matrix`; ``coefficients`` (N, J) and ``knots``
+    (n + 1, J) may be symbolic or numeric.
+    """
+    matrix = symbolic_condition_matrix(structure, times)
+    return matrix @ coefficients - ca.DM(structure.select) @ knots

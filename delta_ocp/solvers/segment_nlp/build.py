@@ -1,25 +1,28 @@
 """The segment-time NLP in CasADi, built once per (degrees, active limits, joints) and cached.
 
 Decision variables are the segment times t (n) and the stacked normalised
-coefficients C (N x J). The spline conditions are the same A0/A1/A2 structure
-as :mod:`delta_ocp.spline_system`, with each continuity row multiplied by
-t_{k+1} (velocity) or t_{k+1}^2 (acceleration) so that every constraint is a
-polynomial in (t, C):
-
-    t_{k+1} p_k'(1) - t_k p_{k+1}'(0) = 0,   t_{k+1}^2 p_k''(1) - t_k^2 p_{k+1}''(0) = 0.
+coefficients C (N x J). The spline conditions are
+:func:`~delta_ocp.trajectory.spline_system.symbolic_condition_residual` (the one
+symbolic construction, shared with ``build_coefficient_function``), polynomial
+in (t, C).
 
 A limit L on derivative r of segment k at a point s in [0, 1] is one two-sided row
 
-    -L <= p_k^(r)(s) / t_k^r <= L.
+    -L <= p_k^(r)(s) / t_k^r <= L,
+
+and the joint range [lower, upper] is the same kind of row with r = 0 (order 0
+below): lower <= p_k(s) <= upper.
 
 The points are a fixed uniform grid per segment plus *slots*, NLP parameters,
 one per complex root of p_k^(r+1) (deg_k - r - 1 of them per segment, joint and
 order): the solve loop fills them with the real parts of those roots, so every
-interior maximum of |p_k^(r)| of the current iterate is constrained. Any s in
+interior extremum of p_k^(r) of the current iterate is constrained. Any s in
 [0, 1] gives a valid (necessary) constraint, so a slot can never cut off a
-feasible point; certification is left to the exact checker.
+feasible point: the NLP is a relaxation of the continuous problem, and
+certification is left to the exact checker.
 Knots and slots are parameters and the limits are row bounds, so one built
-solver serves every problem of the same shape.
+solver serves every problem of the same shape; a layer of slots not yet in use
+gets infinite row bounds, so one build also serves every round of the exchange.
 """
 
 from __future__ import annotations
@@ -33,9 +36,10 @@ import casadi as ca
 import numpy as np
 
 from ...trajectory.polynomial import companion_roots, derivative, falling_factorial
-from ...trajectory.spline_system import spline_structure
+from ...trajectory.spline_system import spline_structure, symbolic_condition_residual
 
 __all__ = [
+    "ANGLE_ORDER",
     "DEFAULT_GRID_INTERVALS",
     "DEFAULT_SLOT_LAYERS",
     "IPOPT_OPTIONS",
@@ -53,9 +57,13 @@ DEFAULT_GRID_INTERVALS = 7
 #: Rounds of critical points kept as constraints (also the default round cap). One layer
 #: alone can cycle: a peak whose slot moves to the other local maximum is released and
 #: comes back next round. Keeping every round's points makes the exchange a cutting-plane
-#: method (the constraint set only grows); measured on 250 random problems, two layers
-#: left 3 of them up to 0.1 % above the best PSO result, ten left none.
-DEFAULT_SLOT_LAYERS = 10
+#: method (the constraint set only grows). With a segment time on its bound the violation
+#: only falls about 4x per round (the frozen slots miss the curvature of the peak in s),
+#: so reaching the 1e-9 certificate from 1e-2 takes about 13 rounds: 30 leaves margin.
+DEFAULT_SLOT_LAYERS = 30
+
+#: Order 0 of the rows: the joint angle itself, bounded by the joint range.
+ANGLE_ORDER = 0
 
 #: Every IPOPT / nlpsol option used, in one place. Silent; tight tolerances because the
 #: result is certified by the exact checker and any residual excess costs (lambda - 1) T.
@@ -94,14 +102,15 @@ class SegmentTimeNLP:
     grid : ndarray (G + 1,), the fixed points s in [0, 1] of every segment
     solver : casadi.Function, ``nlpsol('segment_time_nlp', 'ipopt', ...)`` (cold starts)
     warm_solver : casadi.Function, the same NLP with IPOPT's warm-start options
-    row_order, row_joint : ndarray of int (m - N J,), derivative order and joint of each
-        limit row (the rows after the N J equalities)
+    row_order, row_joint, row_layer : ndarray of int (m - N J,), derivative order
+        (0 = joint angle), joint and slot layer (-1 for a fixed grid row) of each row
+        after the N J equalities
     n_equalities : int, N * J
     slot_counts : tuple of (segment, order, count), in parameter order; each count is
         repeated for every joint (joint-major inside a (segment, order) block)
-    n_slot_layers : int, copies of the slots, oldest first: layer i holds the critical
-        points found at exchange round i (the whole set stays constrained, so the
-        exchange cannot cycle); their rows are the last ones, one block per layer
+    n_slot_layers : int, copies of the slots: layer i holds the critical points of
+        exchange round i (the whole set stays constrained, so the exchange cannot
+        cycle); their rows are the last ones, one block per layer
     build_time_s : float, wall time of building the solver
     options : dict, the nlpsol options used
     """
@@ -114,6 +123,7 @@ class SegmentTimeNLP:
     warm_solver: ca.Function
     row_order: np.ndarray
     row_joint: np.ndarray
+    row_layer: np.ndarray
     n_equalities: int
     slot_counts: tuple[tuple[int, int, int], ...]
     n_slot_layers: int
@@ -138,6 +148,11 @@ class SegmentTimeNLP:
         """Number of constraint rows m."""
         return self.n_equalities + int(self.row_order.size)
 
+    @property
+    def n_fixed_rows(self) -> int:
+        """Rows before the slot layers: the equalities and the grid rows."""
+        return self.n_constraints - self.n_slot_layers * self.n_slots
+
     def pack_x(self, segment_times_s: np.ndarray, stacked_coefficients: np.ndarray) -> np.ndarray:
         """Return the decision vector from t (n,) and stacked coefficients C (N, J)."""
         return np.concatenate([segment_times_s, np.ravel(stacked_coefficients, order="F")])
@@ -147,22 +162,40 @@ class SegmentTimeNLP:
         return np.asarray(x, dtype=float).ravel()[: self.n_segments]
 
     def pack_parameters(self, knots_rad: np.ndarray, slot_layers) -> np.ndarray:
-        """Return the parameter vector from knots (n + 1, J) and n_slot_layers slot vectors.
+        """Return the parameter vector from knots (n + 1, J) and up to n_slot_layers slot vectors.
 
-        ``slot_layers`` is oldest first; each is a (n_slots,) vector.
+        ``slot_layers`` (each (n_slots,)) fill the first layers; the unused ones get a
+        neutral point, their rows being unbounded (see :meth:`constraint_bounds`).
         """
-        if len(slot_layers) != self.n_slot_layers:
-            raise ValueError(f"{self.n_slot_layers} slot layers expected, got {len(slot_layers)}")
-        return np.concatenate([np.ravel(knots_rad, order="F"), *map(np.ravel, slot_layers)])
+        if not 1 <= len(slot_layers) <= self.n_slot_layers:
+            raise ValueError(
+                f"1..{self.n_slot_layers} slot layers expected, got {len(slot_layers)}"
+            )
+        unused = [np.full(self.n_slots, 0.5)] * (self.n_slot_layers - len(slot_layers))
+        return np.concatenate(
+            [np.ravel(knots_rad, order="F"), *map(np.ravel, slot_layers), *unused]
+        )
 
-    def constraint_bounds(self, limits) -> tuple[np.ndarray, np.ndarray]:
-        """Return (lbg, ubg), shape (m,), for ``limits`` (KinematicLimits or order -> (J,))."""
-        table = np.zeros((4, self.n_joints))
+    def constraint_bounds(
+        self, limits, joint_limits_rad, n_layers: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Return (lbg, ubg), shape (m,): the limits, the joint range, the used layers only.
+
+        ``limits`` is a KinematicLimits (or anything with ``by_order``); rows of slot
+        layers >= ``n_layers`` get infinite bounds, i.e. are not constraints at all.
+        """
+        low = np.zeros((4, self.n_joints))
+        high = np.zeros((4, self.n_joints))
+        low[ANGLE_ORDER], high[ANGLE_ORDER] = (float(v) for v in joint_limits_rad)
         for order in self.active_orders:
-            table[order] = np.asarray(limits.by_order(order), dtype=float)
-        bound = table[self.row_order, self.row_joint]
+            bound = np.asarray(limits.by_order(order), dtype=float)
+            low[order], high[order] = -bound, bound
+        lower = low[self.row_order, self.row_joint]
+        upper = high[self.row_order, self.row_joint]
+        unused = self.row_layer >= n_layers
+        lower[unused], upper[unused] = -np.inf, np.inf
         zeros = np.zeros(self.n_equalities)
-        return np.concatenate([zeros, -bound]), np.concatenate([zeros, bound])
+        return np.concatenate([zeros, lower]), np.concatenate([zeros, upper])
 
     def slot_values(self, coefficients: np.ndarray) -> np.ndarray:
         """Return the slots (n_slots,) for padded normalised coefficients (n, D + 1, J).
@@ -194,13 +227,16 @@ def _derivative_at(coeffs, order: int, s):
 def _grid_points(degree: int, order: int, segment: int, n_segments: int, grid) -> list[float]:
     """Fixed points for (segment, order): the grid, minus rows that are zero or duplicated.
 
-    Velocity and acceleration are continuous (C2) and zero at the path ends, so s = 0
-    repeats the previous segment's s = 1 (or is zero) and s = 1 of the last segment is
-    zero: dropping them avoids linearly dependent active constraints. Jerk jumps at the
-    knots and keeps both end points. A linear p^(r) peaks at its end points only; a
-    constant one needs a single point.
+    The angle (order 0) is pinned to the knots at s = 0 and 1 by the equalities, so only
+    interior points constrain it. Velocity and acceleration are continuous (C2) and
+    zero at the path ends, so s = 0 repeats the previous segment's s = 1 (or is zero)
+    and s = 1 of the last segment is zero: dropping them avoids linearly dependent
+    active constraints. Jerk jumps at the knots and keeps both end points. A linear
+    p^(r) peaks at its end points only; a constant one needs a single point.
     """
     points = list(grid)
+    if order == ANGLE_ORDER:
+        return [s for s in points if 0.0 < s < 1.0] if degree > 1 else []
     if order > degree:
         return []
     if order == degree:
@@ -212,6 +248,37 @@ def _grid_points(degree: int, order: int, segment: int, n_segments: int, grid) -
         if segment == n_segments - 1:
             points = [s for s in points if s != 1.0]
     return points
+
+
+@dataclass
+class _Rows:
+    """Constraint rows under construction with their (order, joint, layer) labels."""
+
+    expressions: list = field(default_factory=list)
+    order: list = field(default_factory=list)
+    joint: list = field(default_factory=list)
+    layer: list = field(default_factory=list)
+
+    def add(self, expression, order: int, joint: int, layer: int) -> None:
+        self.expressions.append(expression)
+        self.order.append(order)
+        self.joint.append(joint)
+        self.layer.append(layer)
+
+    def extend(self, other: _Rows) -> None:
+        for name in ("expressions", "order", "joint", "layer"):
+            getattr(self, name).extend(getattr(other, name))
+
+
+def _row_value(segment_coeffs, order: int, s, time):
+    """p^(r)(s) / t^r, the physical derivative (the angle itself for order 0).
+
+    One two-sided row per point, |p^(r)(s) / t_k^r| <= L: IPOPT gives it a single slack,
+    half the rows of the polynomial pair -L t^r <= p^(r) <= L t^r; t_k is bounded away
+    from 0, so the division is smooth.
+    """
+    value = _derivative_at(segment_coeffs, order, s)
+    return value if order == ANGLE_ORDER else value / time**order
 
 
 def build_segment_time_nlp(
@@ -226,94 +293,73 @@ def build_segment_time_nlp(
     Parameters
     ----------
     degrees : sequence of int (n,)
-    active_orders : sequence of int, limited derivative orders among 1, 2, 3
+    active_orders : sequence of int, limited derivative orders among 1, 2, 3 (the
+        joint-range rows, order 0, are always built)
     n_joints : int
     n_grid_intervals : int, the fixed grid is s = i / n_grid_intervals
-    n_slot_layers : int, >= 1, how many rounds of critical points stay constrained
+    n_slot_layers : int, >= 1, how many rounds of critical points can stay constrained
     """
     start = time.perf_counter()
     structure = spline_structure(tuple(degrees))
     degrees = structure.degrees
     active_orders = tuple(sorted(set(int(r) for r in active_orders)))
-    n, size, joints = structure.n_segments, structure.n_unknowns, int(n_joints)
-    offsets = structure.offsets
+    row_orders = (ANGLE_ORDER, *active_orders)
+    n, joints, offsets = structure.n_segments, int(n_joints), structure.offsets
     grid = np.linspace(0.0, 1.0, int(n_grid_intervals) + 1)
+    layers = int(n_slot_layers)
 
     times = ca.SX.sym("segment_times_s", n)
-    coeffs = ca.SX.sym("coefficients", size, joints)
+    coeffs = ca.SX.sym("coefficients", structure.n_unknowns, joints)
     knots = ca.SX.sym("knots_rad", n + 1, joints)
+    equalities = ca.vec(symbolic_condition_residual(structure, times, coeffs, knots))
 
-    # Spline conditions with the continuity rows multiplied out of the ratios.
-    matrix = ca.SX(ca.DM(structure.a0))
-    for k in range(n - 1):
-        for power, part in ((1, structure.a1[k]), (2, structure.a2[k])):
-            for row in np.flatnonzero(np.any(part != 0.0, axis=1)):
-                matrix[row, :] = times[k + 1] ** power * ca.DM(
-                    structure.a0[row : row + 1, :]
-                ) + times[k] ** power * ca.DM(part[row : row + 1, :])
-    residual = matrix @ coeffs - ca.DM(structure.select) @ knots
-    rows = [ca.vec(residual)]
-
-    layers = int(n_slot_layers)
+    fixed = _Rows()
+    layer_rows = [_Rows() for _ in range(layers)]
     slot_symbols: list[list] = [[] for _ in range(layers)]
     slot_counts = []
-    row_order, row_joint = [], []
-    layer_rows: list[list] = [[] for _ in range(layers)]
-    layer_meta: list[list] = [[] for _ in range(layers)]
     for k, degree in enumerate(degrees):
         seg = coeffs[offsets[k] : offsets[k + 1], :]
-        for r in active_orders:
+        for r in row_orders:
             count = max(degree - r - 1, 0)
             slots = [
-                ca.SX.sym(f"slots_layer{layer}_seg{k}_order{r}", count, joints)
-                for layer in range(layers)
+                ca.SX.sym(f"slots_l{layer}_s{k}_r{r}", count, joints) for layer in range(layers)
             ]
             if count:
                 for layer in range(layers):
                     slot_symbols[layer].append(ca.vec(slots[layer]))
                 slot_counts.append((k, r, count))
-            # One two-sided row per point, |p^(r)(s) / t_k^r| <= L: IPOPT gives it a single
-            # slack, half the rows of the polynomial pair -L t^r <= p^(r) <= L t^r; t_k is
-            # bounded away from 0, so the division is smooth.
-            scale = 1.0 / times[k] ** r
             for j in range(joints):
                 for s in _grid_points(degree, r, k, n, grid):
-                    rows.append(_derivative_at(seg[:, j], r, s) * scale)
-                    row_order.append(r)
-                    row_joint.append(j)
+                    fixed.add(_row_value(seg[:, j], r, s, times[k]), r, j, -1)
                 for layer in range(layers):
                     for i in range(count):
-                        point = slots[layer][i, j]
-                        layer_rows[layer].append(_derivative_at(seg[:, j], r, point) * scale)
-                        layer_meta[layer].append((r, j))
-    # Slot rows come last, layer after layer: the NLP with k + 1 layers extends the one
-    # with k by one block of rows, so the exchange loop can carry its multipliers over.
-    for layer in range(layers):
-        rows.extend(layer_rows[layer])
-        row_order.extend(r for r, _ in layer_meta[layer])
-        row_joint.extend(j for _, j in layer_meta[layer])
+                        row = _row_value(seg[:, j], r, slots[layer][i, j], times[k])
+                        layer_rows[layer].add(row, r, j, layer)
+    # Slot rows come last, layer after layer, so the loop can shift the multipliers of
+    # one layer's block onto the next when it drops the oldest layer.
+    rows = fixed
+    for block in layer_rows:
+        rows.extend(block)
 
     x = ca.vertcat(times, ca.vec(coeffs))
     p = ca.vertcat(ca.vec(knots), *(sym for layer in slot_symbols for sym in layer))
-    nlp = {"x": x, "p": p, "f": ca.sum1(times), "g": ca.vertcat(*rows)}
-    solver = ca.nlpsol("segment_time_nlp", "ipopt", nlp, dict(IPOPT_OPTIONS))
-    warm_solver = ca.nlpsol(
-        "segment_time_nlp_warm", "ipopt", nlp, {**IPOPT_OPTIONS, **WARM_START_OPTIONS}
-    )
+    nlp = {"x": x, "p": p, "f": ca.sum1(times), "g": ca.vertcat(equalities, *rows.expressions)}
+    warm_options = {**IPOPT_OPTIONS, **WARM_START_OPTIONS}
     built = SegmentTimeNLP(
         degrees=degrees,
         active_orders=active_orders,
         n_joints=joints,
         grid=grid,
-        solver=solver,
-        warm_solver=warm_solver,
-        row_order=np.array(row_order, dtype=int),
-        row_joint=np.array(row_joint, dtype=int),
-        n_equalities=size * joints,
+        solver=ca.nlpsol("segment_time_nlp", "ipopt", nlp, dict(IPOPT_OPTIONS)),
+        warm_solver=ca.nlpsol("segment_time_nlp_warm", "ipopt", nlp, warm_options),
+        row_order=np.array(rows.order, dtype=int),
+        row_joint=np.array(rows.joint, dtype=int),
+        row_layer=np.array(rows.layer, dtype=int),
+        n_equalities=structure.n_unknowns * joints,
         slot_counts=tuple(slot_counts),
         n_slot_layers=layers,
         build_time_s=time.perf_counter() - start,
-        options={"cold": dict(IPOPT_OPTIONS), "warm": {**IPOPT_OPTIONS, **WARM_START_OPTIONS}},
+        options={"cold": dict(IPOPT_OPTIONS), "warm": warm_options},
     )
     logger.debug(
         "built segment-time NLP %s orders %s: %d variables, %d constraints, %.3f s",

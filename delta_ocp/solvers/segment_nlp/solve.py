@@ -1,27 +1,41 @@
 """IPOPT on the segment-time problem: exchange loop, exact certificate, multi-start.
 
-Each start runs an exchange loop: solve the NLP of :mod:`delta_ocp.nlp_build`
-with its slots at the critical points of the current iterate, recompute the
-exact critical points of the solution, re-solve warm-started, until the exact
-checker (``problem.evaluate``) reports max_violation <= tolerance or the round
-cap is reached. Then a certificate that is exact by construction: scaling all
-times by lambda >= 1 leaves the normalised coefficients unchanged and divides
-the r-th derivative peaks by lambda^r, so
+Each start runs an exchange loop: solve the NLP of :mod:`.build` with its slots at
+the critical points of the current iterate, recompute the exact critical points of
+the solution, re-solve warm-started with the new points added as a layer, until the
+exact checker (``problem.evaluate``) reports max_violation <= tolerance (the
+certificate's own :data:`~delta_ocp.check.certificate.FEASIBILITY_TOLERANCE` by
+default) or the round cap is reached.
 
-    lambda = max(1, v_ratio, a_ratio^(1/2), j_ratio^(1/3)) * (1 + 1e-12)
+Why refine to the certificate tolerance rather than stop early and scale: the
+uniform time scaling (``certify_by_scaling``) certifies a point by stretching every
+time by lambda > 1, which a time sitting on its upper bound cannot take. When a
+bound is active at the optimum the scaled point must be clipped, changes shape and
+typically fails. Refining costs a few rounds only where the exchange converges
+slowly (about 4x per round with a bound active), none on the paper cases (they
+converge to -3e-12 in 3 rounds), and the point the loop stops at is then certified
+as it is. Scaling stays as the fallback for a loop stopped by its round cap, now
+with a partial variant that stretches only the segments below their upper bound
+(re-checked exactly).
 
-makes the point feasible at a cost of (lambda - 1) T. The scaled point is
-re-checked by the exact checker and must stay inside the time bounds.
+INFEASIBLE is reported only when IPOPT reports the NLP itself infeasible: the NLP
+constrains finitely many points of the continuous limits, so it is a relaxation and
+its infeasibility carries over (as far as IPOPT's infeasibility detection is
+trusted). Any other failure to certify is NOT_CERTIFIED, with the least violating
+point found.
 """
 
 from __future__ import annotations
 
 import logging
+import math
+import numbers
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from ...check.certificate import FEASIBILITY_TOLERANCE
 from ...check.scaling import certify_by_scaling
 from ...errors import DeltaOCPError
 from ...problem import SegmentTimeProblem
@@ -34,9 +48,82 @@ from .build import (
     cached_segment_time_nlp,
 )
 
-__all__ = ["StartOutcome", "certify_by_scaling", "solve_ipopt"]
+__all__ = ["Candidate", "IpoptOptions", "StartOutcome", "certify_by_scaling", "solve_ipopt"]
 
 logger = logging.getLogger(__name__)
+
+_INFEASIBLE_STATUSES = frozenset({"Infeasible_Problem_Detected"})
+
+#: Caps on the integer options, so that a typo cannot build an NLP that never finishes.
+_INTEGER_RANGES = {
+    "max_rounds": (1, 200),
+    "n_random_starts": (0, 10_000),
+    "n_grid_intervals": (1, 200),
+    "n_slot_layers": (1, 100),
+}
+
+
+@dataclass(frozen=True)
+class IpoptOptions:
+    """The validated keyword options of :func:`solve_ipopt` (see there)."""
+
+    n_random_starts: int = 3
+    seed: int | None = 0
+    include_upper_start: bool = True
+    max_rounds: int = DEFAULT_SLOT_LAYERS
+    tolerance: float = FEASIBILITY_TOLERANCE
+    n_grid_intervals: int = DEFAULT_GRID_INTERVALS
+    n_slot_layers: int = DEFAULT_SLOT_LAYERS
+
+    def __post_init__(self) -> None:
+        for name, (low, high) in _INTEGER_RANGES.items():
+            value = getattr(self, name)
+            if not _is_int(value) or not low <= value <= high:
+                raise DeltaOCPError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
+        if not isinstance(self.include_upper_start, bool | np.bool_):
+            raise DeltaOCPError(
+                f"include_upper_start must be True or False, got {self.include_upper_start!r}"
+            )
+        if self.seed is not None and not (_is_int(self.seed) and self.seed >= 0):
+            raise DeltaOCPError(f"seed must be None or an integer >= 0, got {self.seed!r}")
+        value = self.tolerance
+        is_number = isinstance(value, numbers.Real) and not isinstance(value, bool)
+        if not (is_number and math.isfinite(value) and value >= 0.0):
+            raise DeltaOCPError(f"tolerance must be a finite number >= 0, got {value!r}")
+
+
+def _is_int(value) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_)
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """One point of a start with its exact verdict.
+
+    Attributes
+    ----------
+    times_s : ndarray (n,), the (possibly scaled) times
+    certified : bool, exact max_violation <= tolerance and inside the bounds
+    scale : float, the lambda applied to reach ``times_s`` (1.0 if none)
+    violation : float, exact max_violation of the unscaled iterate
+    """
+
+    times_s: np.ndarray
+    certified: bool
+    scale: float
+    violation: float
+
+    @property
+    def total_s(self) -> float:
+        return float(np.sum(self.times_s))
+
+    def better_than(self, other: Candidate | None) -> bool:
+        """Certified beats uncertified; then the lower total, or the lower violation."""
+        if other is None or self.certified != other.certified:
+            return other is None or self.certified
+        if self.certified:
+            return self.total_s < other.total_s
+        return self.violation < other.violation
 
 
 @dataclass(frozen=True)
@@ -46,25 +133,37 @@ class StartOutcome:
     Attributes
     ----------
     start_s : ndarray (n,), the initial times
-    x : ndarray (n,), the certified times (or the last iterate if not certified)
-    certified : bool
-    scale : float, the lambda applied (1.0 if none)
-    violation_before_scale : float, exact max_violation of the last IPOPT iterate
-    return_status : str, IPOPT's status of the last round
-    iterations : int, IPOPT iterations summed over the rounds
-    objective_calls : int, IPOPT objective evaluations summed over the rounds
-    rounds : int, exchange rounds (IPOPT solves)
+    best : Candidate, the cheapest certified point of the start, else its least violating
+    return_status : str, IPOPT's status of the last round ("start_point" if not run)
+    relaxation_infeasible : bool, IPOPT reported the NLP (a relaxation) infeasible
+    iterations, objective_calls, rounds : int, summed over the exchange rounds
     """
 
     start_s: np.ndarray
-    x: np.ndarray
-    certified: bool
-    scale: float
-    violation_before_scale: float
+    best: Candidate
     return_status: str
-    iterations: int
-    objective_calls: int
-    rounds: int
+    relaxation_infeasible: bool = False
+    iterations: int = 0
+    objective_calls: int = 0
+    rounds: int = 0
+
+    @property
+    def certified(self) -> bool:
+        return self.best.certified
+
+
+@dataclass
+class _Exchange:
+    """The state of one start's exchange loop between rounds."""
+
+    x0: np.ndarray
+    layers: list
+    warm: dict = field(default_factory=dict)
+    status: str = "not_run"
+    iterations: int = 0
+    objective_calls: int = 0
+    rounds: int = 0
+    best: Candidate | None = None
 
 
 def _padded_coefficients(problem: SegmentTimeProblem, times: np.ndarray) -> np.ndarray:
@@ -79,132 +178,231 @@ def _stacked_coefficients(problem: SegmentTimeProblem, times: np.ndarray) -> np.
     )  # (N, J)
 
 
-def _run_start(
-    problem: SegmentTimeProblem,
-    nlp_with_layers,
-    start_s: np.ndarray,
-    *,
-    max_rounds: int,
-    max_layers: int,
-    tolerance: float,
-    exchange_tolerance: float,
-    warm_start: bool = True,
-) -> StartOutcome:
-    """Run the exchange loop from one start; ``nlp_with_layers(k)`` is the NLP with k layers.
+def _variable_bounds(problem: SegmentTimeProblem, nlp: SegmentTimeNLP):
+    free = np.full(nlp.n_equalities, np.inf)
+    lbx = np.concatenate([problem.lower_bounds_s, -free])
+    ubx = np.concatenate([problem.upper_bounds_s, free])
+    return lbx, ubx
 
-    Round k solves the NLP whose slots hold the critical points of the start and of
-    rounds 1..k-1 (at most ``max_layers``, the oldest dropped first). Its constraint
-    rows extend those of round k - 1 by one block, so the multipliers carry over.
+
+def _solve_round(problem, nlp: SegmentTimeNLP, state: _Exchange, bounds):
+    """Run IPOPT once on the current layers; return (x_opt, solution) and update counters."""
+    lbg, ubg = nlp.constraint_bounds(
+        problem.limits, problem.geometry.joint_limits_rad, len(state.layers)
+    )
+    params = nlp.pack_parameters(problem.knots_rad, state.layers)
+    solver = nlp.warm_solver if state.warm else nlp.solver
+    lbx, ubx = bounds
+    warm = dict(state.warm)
+    if warm and warm["lam_g0"].size < nlp.n_constraints:  # a larger capacity: rows unbounded
+        warm["lam_g0"] = np.pad(warm["lam_g0"], (0, nlp.n_constraints - warm["lam_g0"].size))
+    solution = solver(x0=state.x0, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **warm)
+    stats = solver.stats()
+    state.rounds += 1
+    state.status = str(stats.get("return_status", "unknown"))
+    state.iterations += int(stats.get("iter_count", 0))
+    state.objective_calls += int(stats.get("n_call_nlp_f", 0))
+    return np.asarray(solution["x"], dtype=float).ravel(), solution
+
+
+def _add_layer(problem, nlp: SegmentTimeNLP, state: _Exchange, times, solution, max_layers):
+    """Constrain the critical points of ``times`` too, dropping the oldest layer when full.
+
+    The multipliers carry over (the warm start): the rows of a dropped layer's block are
+    those of the next layer shifted, and a new layer's rows start inactive.
     """
-    lower, upper = problem.time_bounds_s
-    n = problem.n_segments
-    times = np.clip(np.asarray(start_s, dtype=float), lower, upper)
-    first = nlp_with_layers(1)
-    lbx = np.concatenate([np.full(n, lower), np.full(first.n_equalities, -np.inf)])
-    ubx = np.concatenate([np.full(n, upper), np.full(first.n_equalities, np.inf)])
-    x0 = first.pack_x(times, _stacked_coefficients(problem, times))
-    layers = [first.slot_values(_padded_coefficients(problem, times))]
-    iterations = calls = rounds = 0
-    status = "not_run"
-    violation = np.inf
-    warm: dict = {}
-    best: tuple | None = None
-    for _ in range(max_rounds):
-        nlp = nlp_with_layers(len(layers))
-        lbg, ubg = nlp.constraint_bounds(problem.limits)
-        params = nlp.pack_parameters(problem.knots_rad, layers)
-        solver = nlp.warm_solver if warm else nlp.solver
-        solution = solver(x0=x0, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **warm)
-        stats = solver.stats()
-        rounds += 1
-        status = str(stats.get("return_status", "unknown"))
-        iterations += int(stats.get("iter_count", 0))
-        calls += int(stats.get("n_call_nlp_f", 0))
-        x_opt = np.asarray(solution["x"], dtype=float).ravel()
-        candidate = np.clip(nlp.unpack_times(x_opt), lower, upper)
-        if not np.all(np.isfinite(candidate)):
+    dropped = int(len(state.layers) >= max_layers)
+    new_layer = nlp.slot_values(_padded_coefficients(problem, times))
+    state.layers = [*state.layers[dropped:], new_layer]
+    lam_g = np.asarray(solution["lam_g"], dtype=float).ravel()
+    if dropped:
+        fixed, width = nlp.n_fixed_rows, nlp.n_slots
+        kept = lam_g[fixed + width : fixed + max_layers * width]
+        tail = np.zeros(lam_g.size - fixed - kept.size)
+        lam_g = np.concatenate([lam_g[:fixed], kept, tail])
+    state.warm = {"lam_x0": np.asarray(solution["lam_x"], dtype=float).ravel(), "lam_g0": lam_g}
+
+
+def _candidate(problem, times, violation, tolerance) -> Candidate:
+    """Return the certificate of an iterate: as it is when within tolerance, else scaled."""
+    if violation <= tolerance:
+        return Candidate(times, True, 1.0, violation)
+    scaled, scale, certified = certify_by_scaling(problem, times, tolerance=tolerance)
+    return Candidate(scaled if certified else times, certified, scale, violation)
+
+
+def _run_start(problem, nlps: _LayeredNLPs, start_s, options: IpoptOptions) -> StartOutcome:
+    """Run the exchange loop from one start (at most ``max_rounds`` IPOPT solves)."""
+    nlp = nlps(1)
+    bounds = _variable_bounds(problem, nlp)
+    times = np.clip(np.asarray(start_s, dtype=float), *problem.time_bounds_s)
+    first_layer = nlp.slot_values(_padded_coefficients(problem, times))
+    state = _Exchange(
+        x0=nlp.pack_x(times, _stacked_coefficients(problem, times)), layers=[first_layer]
+    )
+    infeasible = False
+    for _ in range(options.max_rounds):
+        nlp = nlps(len(state.layers))
+        x_opt, solution = _solve_round(problem, nlp, state, bounds)
+        if state.status in _INFEASIBLE_STATUSES:
+            infeasible = True
             break
-        times = candidate
+        times = np.clip(nlp.unpack_times(x_opt), *problem.time_bounds_s)
+        if not np.all(np.isfinite(times)):
+            break
         violation = float(problem.evaluate(times[None, :]).check.max_violation[0])
-        # Below exchange_tolerance the exact time scaling certifies the iterate at a cost
-        # of at most exchange_tolerance * T: cheaper than more rounds of slow exchange.
-        if violation <= max(tolerance, exchange_tolerance) or status in _INFEASIBLE_STATUSES:
+        candidate = _candidate(problem, times, violation, options.tolerance)
+        if candidate.better_than(state.best):
+            state.best = candidate
+        if violation <= options.tolerance:
             break
-        x0 = x_opt
-        dropped = int(len(layers) >= max_layers)
-        layers = [*layers[dropped:], nlp.slot_values(_padded_coefficients(problem, times))]
-        if warm_start:
-            lam_g = np.asarray(solution["lam_g"], dtype=float).ravel()
-            fixed = nlp.n_constraints - nlp.n_slot_layers * nlp.n_slots
-            lam_g = np.concatenate(
-                [
-                    lam_g[:fixed],
-                    lam_g[fixed + dropped * nlp.n_slots :],
-                    np.zeros(nlp.n_slots),  # the new layer's rows start inactive
-                ]
-            )
-            warm = {"lam_x0": solution["lam_x"], "lam_g0": lam_g}
-        # Every round's iterate is certified by scaling and the cheapest kept.
-        best = _keep_cheaper(best, problem, times, violation, tolerance)
-    best = _keep_cheaper(best, problem, times, violation, tolerance)
-    certified_times, scale, certified, violation = best
+        state.x0 = x_opt
+        _add_layer(problem, nlp, state, times, solution, options.n_slot_layers)
+    if state.best is None:  # no finite iterate: judge the start itself
+        violation = float(problem.evaluate(times[None, :]).check.max_violation[0])
+        state.best = _candidate(problem, times, violation, options.tolerance)
     return StartOutcome(
         start_s=np.asarray(start_s, dtype=float),
-        x=certified_times,
-        certified=certified,
-        scale=scale,
-        violation_before_scale=violation,
-        return_status=status,
-        iterations=iterations,
-        objective_calls=calls,
-        rounds=rounds,
+        best=state.best,
+        return_status=state.status,
+        relaxation_infeasible=infeasible,
+        iterations=state.iterations,
+        objective_calls=state.objective_calls,
+        rounds=state.rounds,
     )
 
 
-def _keep_cheaper(best, problem, times, violation, tolerance):
-    """Return the cheaper of ``best`` and the certificate of ``times`` (certified first)."""
-    certified_times, scale, certified = certify_by_scaling(problem, times, tolerance=tolerance)
-    candidate = (certified_times, scale, certified, violation)
-    if best is None:
-        return candidate
-    key = lambda entry: (not entry[2], float(np.sum(entry[0])))  # noqa: E731
-    return min(best, candidate, key=key)
-
-
-_INFEASIBLE_STATUSES = frozenset({"Infeasible_Problem_Detected"})
-
-
-def _starts(
-    problem: SegmentTimeProblem, starts, n_random_starts: int, seed: int | None, include_upper: bool
-) -> np.ndarray:
+def _start_rows(problem: SegmentTimeProblem, starts, options: IpoptOptions) -> np.ndarray:
     n = problem.n_segments
     lower, upper = problem.time_bounds_s
     rows = []
-    if include_upper:
+    if options.include_upper_start:
         rows.append(np.full((1, n), upper))
-    if n_random_starts > 0:
-        rng = np.random.default_rng(seed)
-        rows.append(rng.uniform(lower, upper, size=(int(n_random_starts), n)))
+    if options.n_random_starts > 0:
+        rng = np.random.default_rng(options.seed)
+        rows.append(rng.uniform(lower, upper, size=(options.n_random_starts, n)))
     if starts is not None:
         supplied = np.atleast_2d(np.asarray(starts, dtype=float))
-        if supplied.shape[1] != n or not np.all(np.isfinite(supplied)):
-            raise ValueError(f"starts must have shape (k, {n}) and be finite, got {supplied.shape}")
+        if supplied.ndim != 2 or supplied.shape[1] != n or not np.all(np.isfinite(supplied)):
+            raise DeltaOCPError(
+                f"starts must have shape (k, {n}) and be finite, got shape {supplied.shape}"
+            )
         rows.append(supplied)
     if not rows:
-        raise ValueError("no start: include_upper_start=False, n_random_starts=0, starts=None")
+        raise DeltaOCPError("no start: include_upper_start=False, n_random_starts=0, starts=None")
     return np.concatenate(rows, axis=0)
 
 
-def _check_options(**options) -> None:
-    minimum = {"max_rounds": 1, "n_random_starts": 0, "n_grid_intervals": 1, "n_slot_layers": 1}
-    for name, low in minimum.items():
-        value = options[name]
-        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
-            raise DeltaOCPError(f"{name} must be an integer >= {low}, got {value!r}")
-    for name in ("tolerance", "exchange_tolerance"):
-        value = options[name]
-        if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0.0):
-            raise DeltaOCPError(f"{name} must be a finite number >= 0, got {value!r}")
+def _start_point_outcomes(problem, start_rows, tolerance) -> list[StartOutcome]:
+    """Starts the exact checker already certifies, as outcomes (one batched evaluation).
+
+    Such a start is a valid answer should every IPOPT run from it wander off.
+    """
+    clipped = np.clip(start_rows, *problem.time_bounds_s)
+    violations = problem.evaluate(clipped).check.max_violation
+    return [
+        StartOutcome(
+            start_s=row, best=Candidate(times, True, 1.0, float(v)), return_status="start_point"
+        )
+        for row, times, v in zip(start_rows, clipped, violations, strict=True)
+        if v <= tolerance
+    ]
+
+
+def _run_all_starts(problem, nlps, start_rows, options):
+    outcomes: list[StartOutcome] = []
+    errors: list[str] = []
+    for row in start_rows:
+        try:
+            outcomes.append(_run_start(problem, nlps, row, options))
+        except RuntimeError as exc:  # CasADi/IPOPT failures surface as RuntimeError
+            logger.warning("IPOPT start %s failed: %s", row.tolist(), exc)
+            errors.append(str(exc))
+    return outcomes, errors
+
+
+@dataclass(frozen=True)
+class _Verdict:
+    best: StartOutcome | None
+    status: SolverStatus
+    message: str
+
+
+def _verdict(outcomes: list[StartOutcome], errors: list[str], n_starts: int) -> _Verdict:
+    """Certified beats everything; INFEASIBLE needs an infeasible relaxation."""
+    certified = [o for o in outcomes if o.certified]
+    if certified:
+        best = min(certified, key=lambda o: o.best.total_s)
+        return _Verdict(
+            best,
+            SolverStatus.SUCCESS,
+            f"certified by the exact checker ({len(certified)} outcomes over {n_starts} "
+            f"starts), IPOPT status {best.return_status}, lambda - 1 = {best.best.scale - 1.0:.3g}",
+        )
+    if not outcomes:
+        return _Verdict(
+            None,
+            SolverStatus.SOLVER_ERROR,
+            f"every IPOPT start raised: {errors[0] if errors else 'unknown error'}",
+        )
+    least = min(outcomes, key=lambda o: o.best.violation)
+    statuses = sorted({o.return_status for o in outcomes})
+    if any(o.relaxation_infeasible for o in outcomes):
+        return _Verdict(
+            least,
+            SolverStatus.INFEASIBLE,
+            "IPOPT reports the finite-point relaxation infeasible, so no time vector in the "
+            f"bounds meets the limits; IPOPT statuses {statuses}; x is the least violating "
+            f"point found (max_violation {least.best.violation:.3g})",
+        )
+    return _Verdict(
+        least,
+        SolverStatus.NOT_CERTIFIED,
+        "no start reached a point the exact checker certifies, and the relaxation was not "
+        f"shown infeasible; IPOPT statuses {statuses}; x is the least violating point "
+        f"found (max_violation {least.best.violation:.3g}); try more max_rounds or starts",
+    )
+
+
+class _LayeredNLPs:
+    """The NLPs of one problem shape by slot-layer capacity, built on first use (cached).
+
+    Every row costs IPOPT time even while unbounded, so a round with k layers uses the
+    smallest capacity 1, 2, 4, 8, ... (capped at ``n_slot_layers``) that holds them: the
+    paper cases stop within 4 layers and never pay for 30.
+    """
+
+    def __init__(self, problem: SegmentTimeProblem, options: IpoptOptions) -> None:
+        self.key = (
+            problem.degrees,
+            problem.limits.active_orders,
+            int(problem.knots_rad.shape[1]),
+            int(options.n_grid_intervals),
+        )
+        self.max_layers = int(options.n_slot_layers)
+        self.built: dict[int, SegmentTimeNLP] = {}
+        self.build_time_s = 0.0
+
+    def capacity(self, n_layers: int) -> int:
+        return min(1 << max(n_layers - 1, 0).bit_length(), self.max_layers)
+
+    def __call__(self, n_layers: int) -> SegmentTimeNLP:
+        capacity = self.capacity(n_layers)
+        if capacity not in self.built:
+            misses = cached_segment_time_nlp.cache_info().misses
+            start = time.perf_counter()
+            self.built[capacity] = cached_segment_time_nlp(*self.key, capacity)
+            if cached_segment_time_nlp.cache_info().misses > misses:
+                self.build_time_s += time.perf_counter() - start
+        return self.built[capacity]
+
+    @property
+    def built_now(self) -> bool:
+        return self.build_time_s > 0.0
+
+    @property
+    def largest(self) -> SegmentTimeNLP:
+        return self.built[max(self.built)]
 
 
 def solve_ipopt(
@@ -215,8 +413,7 @@ def solve_ipopt(
     seed: int | None = 0,
     include_upper_start: bool = True,
     max_rounds: int = DEFAULT_SLOT_LAYERS,
-    tolerance: float = 1e-9,
-    exchange_tolerance: float = 1e-8,
+    tolerance: float = FEASIBILITY_TOLERANCE,
     n_grid_intervals: int = DEFAULT_GRID_INTERVALS,
     n_slot_layers: int = DEFAULT_SLOT_LAYERS,
 ) -> OptimizationResult:
@@ -227,148 +424,103 @@ def solve_ipopt(
     problem : SegmentTimeProblem
     starts : array_like (k, n) or (n,), optional
         Extra initial times (e.g. a PSO result), clipped into the bounds.
-    n_random_starts : int
+    n_random_starts : int, default 3
         Starts drawn uniformly in the time box with ``numpy.random.default_rng(seed)``.
-    seed : int or None
-    include_upper_start : bool
+    seed : int or None, default 0
+    include_upper_start : bool, default True
         Also start from every t_k at its upper bound.
-    max_rounds : int
+    max_rounds : int, default 30
         Cap on exchange rounds (IPOPT solves) per start.
-    tolerance : float
-        Exact max_violation accepted as feasible.
-    exchange_tolerance : float
-        The exchange loop stops once the exact violation is below this; the exact time
-        scaling then certifies the point at a relative cost of at most this much.
-    n_slot_layers : int
+    tolerance : float, default FEASIBILITY_TOLERANCE (1e-9)
+        Exact max_violation accepted as feasible; the exchange loop refines until it.
+    n_slot_layers : int, default 30
         Rounds of critical points kept as constraints. Keeping every round's points
         (``n_slot_layers >= max_rounds``) makes the exchange a cutting-plane method whose
         constraint set only grows, so it cannot cycle.
-    n_grid_intervals : int
+    n_grid_intervals : int, default 7
         Fixed grid s = i / n_grid_intervals per segment.
 
     Returns
     -------
     OptimizationResult
         ``success`` only if the exact checker certifies ``x`` (max_violation <= tolerance)
-        and ``x`` lies inside the bounds. ``info`` holds IPOPT's return statuses, the
-        scale factor lambda, per-start outcomes and ``build_time_s`` (the one-time cost of
-        building the solver; ``built_now`` says whether this call paid it). ``history``
-        holds ``start_s`` (k, n) and, per outcome (IPOPT runs, then any start the checker
+        inside the bounds. Otherwise ``status`` is INFEASIBLE when IPOPT reported the
+        relaxation infeasible (sound, see the module doc), NOT_CERTIFIED when it did not,
+        and ``x`` is the least violating point found; SOLVER_ERROR when every start
+        raised. ``info`` holds IPOPT's return statuses, the scale factor lambda, rounds
+        per start and ``build_time_s`` (what this call spent building the solver: 0 when
+        it was cached, ``built_now`` False and ``nlp`` "cached"). ``history`` holds
+        ``start_s`` (k, n) and, per outcome (IPOPT runs, then any start the checker
         already certifies), ``outcome_total_s`` (NaN if not certified) and
         ``outcome_certified``. ``nit`` and ``nfev`` are IPOPT iterations and objective
-        calls summed over starts and exchange rounds. A failed solve is returned with a
-        status and a message, never raised. INFEASIBLE is sound when IPOPT reports the NLP
-        infeasible: its finitely many points relax the continuous constraints.
+        calls summed over starts and exchange rounds.
+
+    Raises
+    ------
+    DeltaOCPError
+        For an invalid option (named in the message) or ``starts`` of the wrong shape.
     """
-    _check_options(
-        max_rounds=max_rounds,
+    options = IpoptOptions(
         n_random_starts=n_random_starts,
+        seed=seed,
+        include_upper_start=include_upper_start,
+        max_rounds=max_rounds,
+        tolerance=tolerance,
         n_grid_intervals=n_grid_intervals,
         n_slot_layers=n_slot_layers,
-        tolerance=tolerance,
-        exchange_tolerance=exchange_tolerance,
     )
     wall_start = time.perf_counter()
-    key = (problem.degrees, problem.limits.active_orders, problem.knots_rad.shape[1])
-    misses_before = cached_segment_time_nlp.cache_info().misses
-    built: dict[int, SegmentTimeNLP] = {}
+    start_rows = _start_rows(problem, starts, options)
+    nlps = _LayeredNLPs(problem, options)
+    outcomes, errors = _run_all_starts(problem, nlps, start_rows, options)
+    outcomes += _start_point_outcomes(problem, start_rows, options.tolerance)
+    verdict = _verdict(outcomes, errors, int(start_rows.shape[0]))
+    info = {
+        "return_status": verdict.best.return_status if verdict.best else "exception",
+        "return_statuses": [o.return_status for o in outcomes],
+        "scale": verdict.best.best.scale if verdict.best else np.nan,
+        "violation_before_scale": verdict.best.best.violation if verdict.best else np.nan,
+        "relaxation_infeasible": any(o.relaxation_infeasible for o in outcomes),
+        "rounds": [o.rounds for o in outcomes],
+        "build_time_s": nlps.build_time_s,
+        "built_now": nlps.built_now,
+        "nlp": "built" if nlps.built_now else "cached",
+        "n_starts": int(start_rows.shape[0]),
+        "n_variables": problem.n_segments + nlps(1).n_equalities,
+        "n_constraints": nlps.largest.n_constraints,
+        "layer_capacities": sorted(nlps.built),
+        "errors": errors,
+        "ipopt_options": dict(nlps(1).options),
+    }
+    history = {
+        "start_s": start_rows,
+        "outcome_total_s": np.array(
+            [o.best.total_s if o.certified else np.nan for o in outcomes], dtype=float
+        ),
+        "outcome_certified": np.array([o.certified for o in outcomes], dtype=bool),
+    }
+    return _result(problem, verdict, outcomes, options, wall_start, history, info)
 
-    def nlp_with_layers(count: int) -> SegmentTimeNLP:
-        if count not in built:
-            built[count] = cached_segment_time_nlp(*key, int(n_grid_intervals), count)
-        return built[count]
 
-    start_rows = _starts(problem, starts, n_random_starts, seed, include_upper_start)
-    outcomes: list[StartOutcome] = []
-    errors: list[str] = []
-    for row in start_rows:
-        try:
-            outcomes.append(
-                _run_start(
-                    problem,
-                    nlp_with_layers,
-                    row,
-                    max_rounds=max_rounds,
-                    max_layers=n_slot_layers,
-                    tolerance=tolerance,
-                    exchange_tolerance=exchange_tolerance,
-                )
-            )
-        except RuntimeError as exc:  # CasADi/IPOPT failures surface as RuntimeError
-            logger.warning("IPOPT start %s failed: %s", row.tolist(), exc)
-            errors.append(str(exc))
-    # A start the exact checker already certifies is a valid answer should every IPOPT
-    # run from it wander off, so it competes too (one batched exact evaluation).
-    start_check = problem.evaluate(np.clip(start_rows, *problem.time_bounds_s)).check
-    for row, violation in zip(start_rows, start_check.max_violation, strict=True):
-        if violation <= tolerance:
-            times = np.clip(row, *problem.time_bounds_s)
-            outcomes.append(
-                StartOutcome(times, times, True, 1.0, float(violation), "start_point", 0, 0, 0)
-            )
-    certified = [o for o in outcomes if o.certified]
-    if certified:
-        best = min(certified, key=lambda o: float(np.sum(o.x)))
-        status, success = SolverStatus.SUCCESS, True
-        message = (
-            f"certified by the exact checker ({len(certified)}/{len(start_rows)} starts), "
-            f"IPOPT status {best.return_status}, lambda - 1 = {best.scale - 1.0:.3g}"
-        )
-    elif outcomes:
-        best = min(outcomes, key=lambda o: o.violation_before_scale)
-        status, success = SolverStatus.INFEASIBLE, False
-        message = (
-            "no start gave a point the exact checker certifies inside the bounds; IPOPT "
-            f"statuses {sorted({o.return_status for o in outcomes})}, smallest violation "
-            f"{best.violation_before_scale:.3g}"
-        )
-    else:
-        best = None
-        status, success = SolverStatus.SOLVER_ERROR, False
-        message = f"every IPOPT start raised: {errors[0] if errors else 'unknown error'}"
-
-    x = best.x if best is not None else np.full(problem.n_segments, np.nan)
+def _result(problem, verdict: _Verdict, outcomes, options, wall_start, history, info):
+    x = verdict.best.best.times_s if verdict.best else np.full(problem.n_segments, np.nan)
     if np.all(np.isfinite(x)) and np.all(x > 0.0):
         check = problem.evaluate(x[None, :]).check
         ratios = (check.velocity_ratio[0], check.acceleration_ratio[0], check.jerk_ratio[0])
         max_violation = float(check.max_violation[0])
     else:
         ratios, max_violation = (np.nan, np.nan, np.nan), np.nan
-    # Built on first use per (shape, layer count); one-time costs, reported apart.
-    built_now = cached_segment_time_nlp.cache_info().misses > misses_before
-    largest = nlp_with_layers(max(built))
-    info = {
-        "return_status": best.return_status if best is not None else "exception",
-        "return_statuses": [o.return_status for o in outcomes],
-        "scale": best.scale if best is not None else np.nan,
-        "violation_before_scale": best.violation_before_scale if best is not None else np.nan,
-        "rounds": [o.rounds for o in outcomes],
-        "build_time_s": sum(nlp.build_time_s for nlp in built.values()),
-        "built_now": built_now,
-        "n_starts": int(start_rows.shape[0]),
-        "n_variables": problem.n_segments + largest.n_equalities,
-        "n_constraints": largest.n_constraints,
-        "errors": errors,
-        "ipopt_options": dict(largest.options),
-    }
-    history = {
-        "start_s": start_rows,
-        "outcome_total_s": np.array(
-            [np.sum(o.x) if o.certified else np.nan for o in outcomes], dtype=float
-        ),
-        "outcome_certified": np.array([o.certified for o in outcomes], dtype=bool),
-    }
     return OptimizationResult(
         x=np.asarray(x, dtype=float),
         fun=float(np.sum(x)),
-        success=success,
-        status=status,
-        message=message,
+        success=verdict.status is SolverStatus.SUCCESS,
+        status=verdict.status,
+        message=verdict.message,
         nit=sum(o.iterations for o in outcomes),
         nfev=sum(o.objective_calls for o in outcomes),
         wall_time_s=time.perf_counter() - wall_start,
         solver="ipopt",
-        seed=seed,
+        seed=options.seed,
         velocity_ratio=float(ratios[0]),
         acceleration_ratio=float(ratios[1]),
         jerk_ratio=float(ratios[2]),
