@@ -310,6 +310,12 @@ def _start_point_outcomes(problem, start_rows, tolerance) -> list[StartOutcome]:
 
 
 def _run_all_starts(problem, nlps, start_rows, options):
+    """Run the starts in order; stop at the first whose relaxation IPOPT finds infeasible.
+
+    Every start's NLP relaxes the same continuous problem, so one infeasible relaxation
+    settles the verdict, and IPOPT's infeasibility detection is its slowest outcome
+    (hundreds of iterations): the remaining starts would only repeat it.
+    """
     outcomes: list[StartOutcome] = []
     errors: list[str] = []
     for row in start_rows:
@@ -318,6 +324,9 @@ def _run_all_starts(problem, nlps, start_rows, options):
         except RuntimeError as exc:  # CasADi/IPOPT failures surface as RuntimeError
             logger.warning("IPOPT start %s failed: %s", row.tolist(), exc)
             errors.append(str(exc))
+            continue
+        if outcomes[-1].relaxation_infeasible:
+            break
     return outcomes, errors
 
 

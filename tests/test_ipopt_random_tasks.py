@@ -1,0 +1,193 @@
+"""Seeded random tasks whose time bounds are active at the optimum: IPOPT against a reference.
+
+Each task draws reachable key points (forward kinematics of random joint angles, so
+the problem's inverse kinematics recovers them), per-joint velocity limits and, in
+half the tasks, acceleration limits, over the families 4-3-3-4, 4-3-4, 3-5-3 and (5,).
+It first solves a loose box (0.01, 0.6) s, then pulls the upper bound below the
+largest optimal time and/or raises the lower bound above the smallest, so that a
+bound is active at the new optimum (for (5,) an upper bound below the one optimal
+time makes the task infeasible: the peaks of a single segment scale as 1 / t^r).
+
+The reference is much more expensive and judged by its own checker: the improved
+PSO from two seeds and IPOPT from those PSO results plus six more random starts,
+every candidate (and IPOPT's default answer) checked by :func:`independent_violation`,
+which solves the paper's Eq. (11) in local time (``conftest``) and finds the peaks and
+joint-angle extremes with numpy.polynomial roots: none of the package's spline,
+peak or range code. A miss is any of: IPOPT's certified answer failing that check,
+IPOPT more than 1e-7 relative above the reference, IPOPT not certifying a task the
+reference solves.
+
+The default run takes the first ``DEFAULT_TASKS`` seeds; ``pytest -m slow`` runs 500
+and 2,000 more. ``DELTA_OCP_TASK_SHARD=i/k`` runs every k-th task from i (to split a
+slow run over processes).
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+from conftest import reference_local_coefficients
+from numpy.polynomial import polynomial as P
+
+from delta_ocp import KinematicLimits, forward_kinematics
+from delta_ocp.errors import DeltaOCPError
+from delta_ocp.problem import SegmentTimeProblem
+from delta_ocp.result import SolverStatus
+from delta_ocp.solvers.segment_nlp.solve import solve_ipopt
+from delta_ocp.solvers.swarm import solve_pso
+
+FAMILIES = ((4, 3, 3, 4), (4, 3, 4), (3, 5, 3), (5,))
+LOOSE_BOUNDS_S = (0.01, 0.6)
+RELATIVE = 1e-7  # IPOPT may exceed the reference by this much of it
+ACCEPTED = 1e-9 + 1e-11  # the certificate's tolerance plus rounding between two checkers
+DEFAULT_TASKS = 16
+ANGLE_LOW, ANGLE_HIGH = np.radians(-35.0), np.radians(75.0)  # inside the -40..80 deg range
+
+
+def independent_violation(problem: SegmentTimeProblem, times_s) -> float:
+    """Largest relative excess over the rate limits and the joint range (<= 0: feasible).
+
+    Local-time coefficients from the conftest Eq. (11) solve; extremes of every
+    polynomial from its end points and the real roots of its derivative.
+    """
+    times = np.asarray(times_s, dtype=float)
+    pieces = reference_local_coefficients(problem.knots_rad, times, problem.degrees)
+    lower, upper = problem.geometry.joint_limits_rad
+    worst = -np.inf
+    for duration, coefficients in zip(times, pieces, strict=True):
+        for joint in range(coefficients.shape[1]):
+            poly = coefficients[:, joint]
+            low, high = _extremes(poly, duration)
+            worst = max(worst, (lower - low) / (upper - lower), (high - upper) / (upper - lower))
+            for order in problem.limits.active_orders:
+                low, high = _extremes(P.polyder(poly, order), duration)
+                limit = problem.limits.by_order(order)[joint]
+                worst = max(worst, max(abs(low), abs(high)) / limit - 1.0)
+    return float(worst)
+
+
+def _extremes(poly: np.ndarray, duration: float) -> tuple[float, float]:
+    """(min, max) of the polynomial on [0, duration]: end points and real critical points."""
+    points = [0.0, duration]
+    slope = P.polyder(poly)
+    if slope.size > 1 and np.any(slope[1:] != 0.0):
+        roots = P.polyroots(slope)
+        real = roots[np.abs(roots.imag) <= 1e-9 * max(1.0, duration)].real
+        points += [r for r in real if 0.0 < r < duration]
+    values = P.polyval(np.array(points), poly)
+    return float(np.min(values)), float(np.max(values))
+
+
+def _certified_independently(problem, times) -> bool:
+    lower, upper = problem.time_bounds_s
+    times = np.asarray(times, dtype=float)
+    inside = bool(np.all(np.isfinite(times)) and np.all((times >= lower) & (times <= upper)))
+    return inside and independent_violation(problem, times) <= ACCEPTED
+
+
+def _draw_problem(rng, degrees, bounds):
+    while True:
+        angles = rng.uniform(ANGLE_LOW, ANGLE_HIGH, size=(len(degrees) + 1, 3))
+        velocity = rng.uniform(3.0, 15.0, size=3)
+        acceleration = rng.uniform(100.0, 800.0, size=3) if rng.random() < 0.5 else None
+        try:
+            points = forward_kinematics(angles)
+            limits = KinematicLimits(velocity, acceleration)
+            return SegmentTimeProblem(points, limits, time_bounds_s=bounds, degrees=degrees)
+        except DeltaOCPError:  # an unreachable or singular draw: draw again
+            continue
+
+
+def random_task(seed: int) -> SegmentTimeProblem:
+    """Return task ``seed``: a loose-box problem with its bounds pulled onto the optimum."""
+    rng = np.random.default_rng([20_251_214, seed])
+    degrees = FAMILIES[seed % len(FAMILIES)]
+    while True:
+        loose = _draw_problem(rng, degrees, LOOSE_BOUNDS_S)
+        first = solve_ipopt(loose, n_random_starts=1, seed=seed)
+        if first.success:
+            break
+    times = first.x
+    mode = rng.integers(3)  # 0: upper bound cut, 1: lower bound raised, 2: both
+    upper = LOOSE_BOUNDS_S[1]
+    lower = LOOSE_BOUNDS_S[0]
+    if mode in (0, 2):
+        upper = float(np.max(times)) * (1.0 - rng.uniform(0.002, 0.08))
+    if mode in (1, 2):
+        lower = float(np.min(times)) * (1.0 + rng.uniform(0.01, 0.4))
+    if lower >= upper:  # a raised lower bound above the cut upper one: keep the cut only
+        lower = LOOSE_BOUNDS_S[0]
+    return SegmentTimeProblem(
+        loose.key_points_mm, loose.limits, time_bounds_s=(lower, upper), degrees=degrees
+    )
+
+
+def reference_total(problem: SegmentTimeProblem, candidates, seed: int) -> float:
+    """Best total over the candidates and an expensive search, each checked independently."""
+    swarm = [solve_pso(problem, variant="improved", seed=seed + s) for s in (0, 1)]
+    pso_starts = [r.x for r in swarm if np.all(np.isfinite(r.x))]
+    polished = solve_ipopt(
+        problem, starts=pso_starts or None, n_random_starts=6, seed=seed + 100_000
+    )
+    points = [*candidates, *pso_starts, polished.x]
+    totals = [float(np.sum(x)) for x in points if _certified_independently(problem, x)]
+    return min(totals, default=np.inf)
+
+
+def _miss(seed: int) -> str | None:
+    """Return a description of what went wrong on task ``seed``, or None."""
+    problem = random_task(seed)
+    result = solve_ipopt(problem, seed=seed)
+    if result.success and not _certified_independently(problem, result.x):
+        return f"task {seed}: certified x={result.x} fails the independent check"
+    reference = reference_total(problem, [result.x] if result.success else [], seed)
+    if not np.isfinite(reference):
+        if result.success:  # cannot happen: the answer itself is a reference candidate
+            return f"task {seed}: certified but not in the reference"
+        return None
+    if not result.success:
+        return f"task {seed}: {result.status.value} but reference {reference!r} ({result.message})"
+    if result.fun > reference * (1.0 + RELATIVE):
+        return f"task {seed}: {result.fun!r} above reference {reference!r}"
+    return None
+
+
+def _run(seeds) -> None:
+    shard = os.environ.get("DELTA_OCP_TASK_SHARD")
+    if shard:
+        index, count = (int(v) for v in shard.split("/"))
+        seeds = [s for s in seeds if s % count == index]
+    misses = [m for m in map(_miss, seeds) if m is not None]
+    assert not misses, f"{len(misses)} misses in {len(seeds)} tasks:\n" + "\n".join(misses)
+
+
+def test_random_tasks_with_active_bounds():
+    _run(range(DEFAULT_TASKS))
+
+
+@pytest.mark.slow
+def test_random_tasks_with_active_bounds_500():
+    _run(range(1_000, 1_500))
+
+
+@pytest.mark.slow
+def test_random_tasks_with_active_bounds_2000():
+    _run(range(10_000, 12_000))
+
+
+def test_task_generator_makes_bounds_active():
+    """The generator's purpose: some optimal time sits on a bound it pulled in."""
+    on_bound = 0
+    for seed in range(8):
+        problem = random_task(seed)
+        result = solve_ipopt(problem, seed=seed)
+        lower, upper = problem.time_bounds_s
+        if result.success:
+            at_lower = np.isclose(result.x, lower, rtol=1e-9) & (lower > LOOSE_BOUNDS_S[0])
+            at_upper = np.isclose(result.x, upper, rtol=1e-9) & (upper < LOOSE_BOUNDS_S[1])
+            on_bound += bool(np.any(at_lower | at_upper))
+        else:
+            assert result.status in (SolverStatus.INFEASIBLE, SolverStatus.NOT_CERTIFIED)
+    assert on_bound >= 5
