@@ -19,7 +19,7 @@ reference solves.
 
 The default run takes the first ``DEFAULT_TASKS`` seeds; ``pytest -m slow`` runs 500
 and 2,000 more. ``DELTA_OCP_TASK_SHARD=i/k`` runs every k-th task from i (to split a
-slow run over processes).
+slow run over processes); ``DELTA_OCP_TASK_LOG=path`` appends one line per task.
 """
 
 from __future__ import annotations
@@ -159,7 +159,15 @@ def _run(seeds) -> None:
     if shard:
         index, count = (int(v) for v in shard.split("/"))
         seeds = [s for s in seeds if s % count == index]
-    misses = [m for m in map(_miss, seeds) if m is not None]
+    log = os.environ.get("DELTA_OCP_TASK_LOG")  # one line per task, to follow a slow run
+    misses = []
+    for seed in seeds:
+        miss = _miss(seed)
+        if miss is not None:
+            misses.append(miss)
+        if log:
+            with open(log, "a") as stream:
+                stream.write(f"{seed} {'ok' if miss is None else miss}\n")
     assert not misses, f"{len(misses)} misses in {len(seeds)} tasks:\n" + "\n".join(misses)
 
 
