@@ -2,8 +2,9 @@
 
 Nothing here calls the code under test: the spline reference builds the paper's
 Eq. (11) system directly in local time tau (not the package's normalised-time
-A0/A1/A2 structure) and the dense sampler evaluates plain polynomials with
-numpy.polynomial.
+A0/A1/A2 structure), the dense sampler evaluates plain polynomials with
+numpy.polynomial, and the independent feasibility margins find every extreme from
+numpy.polynomial roots.
 """
 
 from __future__ import annotations
@@ -81,3 +82,44 @@ def reference_spline():
 def dense_max():
     """The independent dense sampler of |p^(r)| on [0, 1]."""
     return dense_abs_max
+
+
+def _extremes(poly: np.ndarray, duration: float) -> tuple[float, float]:
+    """(min, max) of a polynomial in tau on [0, duration]: end points and real critical points."""
+    points = [0.0, duration]
+    slope = P.polyder(poly)
+    if slope.size > 1 and np.any(slope[1:] != 0.0):
+        roots = P.polyroots(slope)
+        real = roots[np.abs(roots.imag) <= 1e-9 * max(1.0, duration)].real
+        points += [r for r in real if 0.0 < r < duration]
+    values = P.polyval(np.array(points), poly)
+    return float(np.min(values)), float(np.max(values))
+
+
+def independent_margins(problem, times_s) -> np.ndarray:
+    """Relative margins (>= 0: met) of every rate limit and the joint range, one per row.
+
+    Rows: per segment and joint, the range margins (angle - lower, upper - angle) / width
+    and 1 - peak / limit for each limited order. Local-time coefficients from
+    :func:`reference_local_coefficients`; extremes from the roots of the derivative.
+    """
+    times = np.asarray(times_s, dtype=float)
+    pieces = reference_local_coefficients(problem.knots_rad, times, problem.degrees)
+    lower, upper = problem.geometry.joint_limits_rad
+    width = upper - lower
+    margins = []
+    for duration, coefficients in zip(times, pieces, strict=True):
+        for joint in range(coefficients.shape[1]):
+            poly = coefficients[:, joint]
+            low, high = _extremes(poly, duration)
+            margins += [(low - lower) / width, (upper - high) / width]
+            for order in problem.limits.active_orders:
+                low, high = _extremes(P.polyder(poly, order), duration)
+                limit = problem.limits.by_order(order)[joint]
+                margins.append(1.0 - max(abs(low), abs(high)) / limit)
+    return np.array(margins)
+
+
+def independent_violation(problem, times_s) -> float:
+    """Largest relative excess over the rate limits and the joint range (<= 0: feasible)."""
+    return float(-np.min(independent_margins(problem, times_s)))

@@ -8,11 +8,12 @@ largest optimal time and/or raises the lower bound above the smallest, so that a
 bound is active at the new optimum (for (5,) an upper bound below the one optimal
 time makes the task infeasible: the peaks of a single segment scale as 1 / t^r).
 
-The reference is much more expensive and judged by its own checker: the improved
-PSO from two seeds and IPOPT from those PSO results plus six more random starts,
-every candidate (and IPOPT's default answer) checked by :func:`independent_violation`,
-which solves the paper's Eq. (11) in local time (``conftest``) and finds the peaks and
-joint-angle extremes with numpy.polynomial roots: none of the package's spline,
+The reference is more expensive and judged by its own checker: the improved PSO
+from two seeds and IPOPT from those PSO results plus six more random starts (one
+seed and two starts in the 2,000-task run),
+every candidate (and IPOPT's default answer) checked by ``independent_violation``
+(``conftest``), which solves the paper's Eq. (11) in local time and finds the peaks
+and joint-angle extremes with numpy.polynomial roots: none of the package's spline,
 peak or range code. A miss is any of: IPOPT's certified answer failing that check,
 IPOPT more than 1e-7 relative above the reference, IPOPT not certifying a task the
 reference solves.
@@ -25,11 +26,11 @@ slow run over processes); ``DELTA_OCP_TASK_LOG=path`` appends one line per task.
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from conftest import reference_local_coefficients
-from numpy.polynomial import polynomial as P
+from conftest import independent_violation
 
 from delta_ocp import KinematicLimits, forward_kinematics
 from delta_ocp.errors import DeltaOCPError
@@ -44,40 +45,6 @@ RELATIVE = 1e-7  # IPOPT may exceed the reference by this much of it
 ACCEPTED = 1e-9 + 1e-11  # the certificate's tolerance plus rounding between two checkers
 DEFAULT_TASKS = 16
 ANGLE_LOW, ANGLE_HIGH = np.radians(-35.0), np.radians(75.0)  # inside the -40..80 deg range
-
-
-def independent_violation(problem: SegmentTimeProblem, times_s) -> float:
-    """Largest relative excess over the rate limits and the joint range (<= 0: feasible).
-
-    Local-time coefficients from the conftest Eq. (11) solve; extremes of every
-    polynomial from its end points and the real roots of its derivative.
-    """
-    times = np.asarray(times_s, dtype=float)
-    pieces = reference_local_coefficients(problem.knots_rad, times, problem.degrees)
-    lower, upper = problem.geometry.joint_limits_rad
-    worst = -np.inf
-    for duration, coefficients in zip(times, pieces, strict=True):
-        for joint in range(coefficients.shape[1]):
-            poly = coefficients[:, joint]
-            low, high = _extremes(poly, duration)
-            worst = max(worst, (lower - low) / (upper - lower), (high - upper) / (upper - lower))
-            for order in problem.limits.active_orders:
-                low, high = _extremes(P.polyder(poly, order), duration)
-                limit = problem.limits.by_order(order)[joint]
-                worst = max(worst, max(abs(low), abs(high)) / limit - 1.0)
-    return float(worst)
-
-
-def _extremes(poly: np.ndarray, duration: float) -> tuple[float, float]:
-    """(min, max) of the polynomial on [0, duration]: end points and real critical points."""
-    points = [0.0, duration]
-    slope = P.polyder(poly)
-    if slope.size > 1 and np.any(slope[1:] != 0.0):
-        roots = P.polyroots(slope)
-        real = roots[np.abs(roots.imag) <= 1e-9 * max(1.0, duration)].real
-        points += [r for r in real if 0.0 < r < duration]
-    values = P.polyval(np.array(points), poly)
-    return float(np.min(values)), float(np.max(values))
 
 
 def _certified_independently(problem, times) -> bool:
@@ -106,7 +73,7 @@ def random_task(seed: int) -> SegmentTimeProblem:
     degrees = FAMILIES[seed % len(FAMILIES)]
     while True:
         loose = _draw_problem(rng, degrees, LOOSE_BOUNDS_S)
-        first = solve_ipopt(loose, n_random_starts=1, seed=seed)
+        first = solve_ipopt(loose, n_random_starts=0, seed=seed)
         if first.success:
             break
     times = first.x
@@ -124,25 +91,40 @@ def random_task(seed: int) -> SegmentTimeProblem:
     )
 
 
-def reference_total(problem: SegmentTimeProblem, candidates, seed: int) -> float:
+@dataclass(frozen=True)
+class ReferenceEffort:
+    """How much the reference spends: PSO seeds, then IPOPT from their results + random starts."""
+
+    pso_seeds: int = 2
+    random_starts: int = 6
+
+
+#: The 2,000-task run trades reference effort for count (about 2 s per task).
+LIGHT = ReferenceEffort(pso_seeds=1, random_starts=2)
+
+
+def reference_total(problem: SegmentTimeProblem, candidates, seed: int, effort) -> float:
     """Best total over the candidates and an expensive search, each checked independently."""
-    swarm = [solve_pso(problem, variant="improved", seed=seed + s) for s in (0, 1)]
+    swarm = [solve_pso(problem, variant="improved", seed=seed + s) for s in range(effort.pso_seeds)]
     pso_starts = [r.x for r in swarm if np.all(np.isfinite(r.x))]
     polished = solve_ipopt(
-        problem, starts=pso_starts or None, n_random_starts=6, seed=seed + 100_000
+        problem,
+        starts=pso_starts or None,
+        n_random_starts=effort.random_starts,
+        seed=seed + 100_000,
     )
     points = [*candidates, *pso_starts, polished.x]
     totals = [float(np.sum(x)) for x in points if _certified_independently(problem, x)]
     return min(totals, default=np.inf)
 
 
-def _miss(seed: int) -> str | None:
+def _miss(seed: int, effort: ReferenceEffort) -> str | None:
     """Return a description of what went wrong on task ``seed``, or None."""
     problem = random_task(seed)
     result = solve_ipopt(problem, seed=seed)
     if result.success and not _certified_independently(problem, result.x):
         return f"task {seed}: certified x={result.x} fails the independent check"
-    reference = reference_total(problem, [result.x] if result.success else [], seed)
+    reference = reference_total(problem, [result.x] if result.success else [], seed, effort)
     if not np.isfinite(reference):
         if result.success:  # cannot happen: the answer itself is a reference candidate
             return f"task {seed}: certified but not in the reference"
@@ -154,15 +136,15 @@ def _miss(seed: int) -> str | None:
     return None
 
 
-def _run(seeds) -> None:
+def _run(seeds, effort: ReferenceEffort = ReferenceEffort()) -> None:
     shard = os.environ.get("DELTA_OCP_TASK_SHARD")
-    if shard:
+    if shard:  # whole cycles of the families per shard, so the shards cost alike
         index, count = (int(v) for v in shard.split("/"))
-        seeds = [s for s in seeds if s % count == index]
+        seeds = [s for s in seeds if (s // len(FAMILIES)) % count == index]
     log = os.environ.get("DELTA_OCP_TASK_LOG")  # one line per task, to follow a slow run
     misses = []
     for seed in seeds:
-        miss = _miss(seed)
+        miss = _miss(seed, effort)
         if miss is not None:
             misses.append(miss)
         if log:
@@ -182,7 +164,7 @@ def test_random_tasks_with_active_bounds_500():
 
 @pytest.mark.slow
 def test_random_tasks_with_active_bounds_2000():
-    _run(range(10_000, 12_000))
+    _run(range(10_000, 12_000), LIGHT)
 
 
 def test_task_generator_makes_bounds_active():
