@@ -6,9 +6,10 @@ import math
 
 import numpy as np
 import pytest
+from conftest import independent_margins, independent_violation
 from scipy.optimize import minimize
 
-from delta_ocp import KinematicLimits, forward_kinematics
+from delta_ocp import PAPER_KEY_POINTS_MM, KinematicLimits, forward_kinematics
 from delta_ocp.errors import DeltaOCPError
 from delta_ocp.problem import SegmentTimeProblem, paper_problem
 from delta_ocp.result import SolverStatus
@@ -17,6 +18,8 @@ from delta_ocp.solvers.segment_nlp.solve import certify_by_scaling, solve_ipopt
 from delta_ocp.trajectory.spline_system import solve_coefficients
 
 CERTIFIED = 1e-9  # exact max_violation accepted as feasible
+INDEPENDENT = CERTIFIED + 1e-11  # the same, judged by the conftest checker (rounding apart)
+RELATIVE = 1e-7  # IPOPT's optimum against an independent one where both are precise
 OPTIMALITY_S = 1e-6  # IPOPT's certified total may exceed an independent optimum by this
 
 #: The paper's best Table 3 row (total 0.2631 s).
@@ -41,30 +44,37 @@ def _problem_from_angles(angles_rad, limits, bounds, degrees):
 
 
 def _sampled_peaks(problem, times, samples=2001):
-    """Max |q^(r)| per (segment, joint) from dense samples of the polynomials, (3, n, J)."""
+    """Dense samples of the polynomials per (segment, joint): (max |q^(r)| for r = 1, 2, 3
+    as (3, n, J), min angle (n, J), max angle (n, J))."""
     coeffs = solve_coefficients(times[None, :], problem.knots_rad, problem.degrees)[0]
     s = np.linspace(0.0, 1.0, samples)
     out = np.zeros((3, problem.n_segments, coeffs.shape[-1]))
+    low, high = np.zeros(out.shape[1:]), np.zeros(out.shape[1:])
     for k, degree in enumerate(problem.degrees):
         for j in range(coeffs.shape[-1]):
             poly = np.polynomial.Polynomial(coeffs[k, : degree + 1, j])
+            angles = poly(s)
+            low[k, j], high[k, j] = np.min(angles), np.max(angles)
             for r in (1, 2, 3):
                 out[r - 1, k, j] = np.max(np.abs(poly.deriv(r)(s))) / times[k] ** r
-    return out
+    return out, low, high
 
 
 def _slsqp_optimum(problem, n_starts=12, seed=0):
     """Best total over SLSQP multi-starts with dense-sample limit constraints (independent)."""
     lower, upper = problem.time_bounds_s
     limits = [problem.limits.by_order(r) for r in (1, 2, 3)]
+    angle_low, angle_high = problem.geometry.joint_limits_rad
+    width = angle_high - angle_low
 
     def constraint(times):
-        peaks = _sampled_peaks(problem, np.asarray(times))
+        peaks, low, high = _sampled_peaks(problem, np.asarray(times))
         rows = [
             1.0 - peaks[r - 1] / limits[r - 1][None, :]
             for r in (1, 2, 3)
             if limits[r - 1] is not None
         ]
+        rows += [(low - angle_low) / width, (angle_high - high) / width]  # joint range
         return np.concatenate([row.ravel() for row in rows])
 
     rng = np.random.default_rng(seed)
@@ -158,6 +168,57 @@ def test_434_not_beaten_by_slsqp():
     assert result.fun <= reference + OPTIMALITY_S
 
 
+# --- a segment time on its bound at the optimum (the paper's key points without h4) ----------
+
+
+def _paper_without_h4(degrees, bounds):
+    points = np.array(PAPER_KEY_POINTS_MM)[[0, 1, 3, 4]]  # order h0 h1 h4 h2 h3: drop h4
+    return SegmentTimeProblem(points, KinematicLimits(10.0), time_bounds_s=bounds, degrees=degrees)
+
+
+def _slsqp_exact_optimum(problem, n_random=2, seed=0):
+    """Best total over SLSQP starts with the conftest checker's exact margins as constraints.
+
+    Independent of the package: local-time Eq. (11) coefficients and numpy.polynomial
+    roots for every extreme; SLSQP keeps the active bounds itself.
+    """
+    lower, upper = problem.time_bounds_s
+    n = problem.n_segments
+    rng = np.random.default_rng(seed)
+    starts = np.vstack([np.full(n, upper), rng.uniform(lower, upper, (n_random, n))])
+    best = np.inf
+    for start in starts:
+        res = minimize(
+            np.sum,
+            start,
+            jac=lambda t: np.ones_like(t),
+            method="SLSQP",
+            bounds=[(lower, upper)] * n,
+            constraints=[{"type": "ineq", "fun": lambda t: independent_margins(problem, t)}],
+            options={"ftol": 1e-15, "maxiter": 500},
+        )
+        inside = np.all((res.x >= lower) & (res.x <= upper))
+        if inside and independent_violation(problem, res.x) <= INDEPENDENT:
+            best = min(best, float(np.sum(res.x)))
+    return best
+
+
+@pytest.mark.parametrize(
+    ("degrees", "bounds", "pinned"),
+    [((4, 3, 4), (0.01, 0.15), 1), ((3, 5, 3), (0.01, 0.2), 1)],
+)
+def test_optimum_with_a_time_on_its_upper_bound(degrees, bounds, pinned):
+    # Before the refine-to-tolerance loop: 4-3-4 returned the all-upper start (0.45 s)
+    # and 3-5-3 was INFEASIBLE, on every seed (the scaled point left the box).
+    problem = _paper_without_h4(degrees, bounds)
+    result = solve_ipopt(problem)
+    _assert_certified(problem, result)
+    assert independent_violation(problem, result.x) <= INDEPENDENT
+    assert result.x[pinned] == pytest.approx(bounds[1], abs=1e-12)
+    reference = _slsqp_exact_optimum(problem)
+    assert result.fun == pytest.approx(reference, rel=RELATIVE)
+
+
 # --- certificate ---------------------------------------------------------------------------
 
 
@@ -174,6 +235,33 @@ def test_scaling_divides_peaks_by_lambda_power():
         )
     # Acceleration is the binding limit here: 392 rad/s^2 against 300 needs sqrt(392/300).
     assert scale == pytest.approx(math.sqrt(np.max(before.acceleration_rad_s2) / 300.0), rel=1e-9)
+
+
+def test_scaling_holds_upper_bound_segments_and_stretches_the_rest():
+    # A point whose middle time sits on its upper bound and whose last segment is 0.1 %
+    # too short: the uniform scaling would push t_2 past 0.15 s, so only t_1 and t_3 may
+    # stretch. The answer must stay in the box and pass the independent checker.
+    problem = _paper_without_h4((4, 3, 4), (0.01, 0.15))
+    times = np.array([0.0904, 0.15, 0.0419 * 0.999])
+    assert independent_violation(problem, times) > 1e-6  # it needs repairing
+    scaled, scale, certified = certify_by_scaling(problem, times)
+    assert scale > 1.0 and times[1] * scale > 0.15  # the uniform scaling leaves the box
+    assert certified
+    assert scaled[1] == 0.15  # held at the bound
+    assert np.all(scaled[[0, 2]] >= times[[0, 2]] * scale * (1.0 - 1e-15))
+    assert np.all(scaled <= 0.15)
+    assert independent_violation(problem, scaled) <= INDEPENDENT
+
+
+def test_scaling_gives_up_when_every_segment_is_on_its_upper_bound():
+    # At all-upper times nothing can stretch: the clipped branch may not certify an
+    # infeasible point (10 rad/s is too fast a 0.1 s box for the paper's path).
+    problem = paper_problem(max_velocity_rad_s=4.0)
+    times = np.full(4, 0.1)
+    assert independent_violation(problem, times) > 0.0
+    returned, scale, certified = certify_by_scaling(problem, times)
+    assert not certified and scale > 1.0
+    np.testing.assert_array_equal(returned, times)
 
 
 # --- seeded random problems ----------------------------------------------------------------
@@ -199,22 +287,24 @@ def _random_problem(rng):
 
 
 @pytest.mark.parametrize("seed", range(24))
-def test_random_problems_certified_or_infeasible(seed):
+def test_random_problems_not_beaten_by_random_sampling(seed):
     rng = np.random.default_rng(seed)
     problem = _random_problem(rng)
     result = solve_ipopt(problem, n_random_starts=2, seed=seed)
+    # 4000 time vectors drawn afresh (none of them a start of the solve): the exact
+    # checker's best feasible one may not beat a certified answer, and if IPOPT
+    # certifies nothing none of them may be feasible.
+    lower, upper = problem.time_bounds_s
+    samples = np.random.default_rng(seed + 1000).uniform(lower, upper, (4000, problem.n_segments))
+    evaluation = problem.evaluate(samples)
+    feasible_totals = evaluation.total_time_s[evaluation.check.max_violation <= CERTIFIED]
     if result.success:
         _assert_certified(problem, result)
-        # No start the checker certifies may beat the optimum.
-        starts = result.history["start_s"]
-        check = problem.evaluate(starts).check
-        feasible_totals = starts.sum(axis=1)[check.max_violation <= CERTIFIED]
+        assert independent_violation(problem, result.x) <= INDEPENDENT
         assert np.all(result.fun <= feasible_totals + 1e-12)
     else:
-        assert result.status is SolverStatus.INFEASIBLE
-        # Uniformly slowest motion is infeasible too (otherwise it would be a certified answer).
-        upper = np.full((1, problem.n_segments), problem.time_bounds_s[1])
-        assert problem.evaluate(upper).check.max_violation[0] > CERTIFIED
+        assert result.status in (SolverStatus.INFEASIBLE, SolverStatus.NOT_CERTIFIED)
+        assert feasible_totals.size == 0
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -237,6 +327,23 @@ def test_impossible_problem_is_infeasible_without_exception():
     assert result.max_violation > 0.0
 
 
+def test_velocity_limit_below_the_mean_rate_is_infeasible():
+    # Mean value theorem: segment k moves |dq_k| in t_k <= upper, so somewhere its speed
+    # is at least |dq_k| / upper. A limit half of the largest such rate leaves no time
+    # vector in the box feasible, whatever the ratios between the times.
+    upper = 0.1
+    knots = paper_problem().knots_rad
+    mean_rate = np.max(np.abs(np.diff(knots, axis=0))) / upper
+    problem = paper_problem(max_velocity_rad_s=0.5 * mean_rate, time_bounds_s=(0.05, upper))
+    result = solve_ipopt(problem)
+    assert result.status is SolverStatus.INFEASIBLE
+    assert result.info["relaxation_infeasible"] is True
+    assert not result.success and result.max_violation > 0.0
+    # The least violating point is reported, inside the box.
+    assert np.all((result.x >= 0.05) & (result.x <= upper))
+    assert result.max_violation == pytest.approx(result.info["violation_before_scale"])
+
+
 # --- API -----------------------------------------------------------------------------------
 
 
@@ -244,14 +351,23 @@ def test_solver_built_once_per_shape_and_silent(capfd):
     problem = paper_problem()
     solve_ipopt(problem, n_random_starts=0)
     capfd.readouterr()
-    first = cached_segment_time_nlp(problem.degrees, problem.limits.active_orders, 3)
+    first = cached_segment_time_nlp(problem.degrees, problem.limits.active_orders, 3, 7, 1)
     result = solve_ipopt(paper_problem(max_velocity_rad_s=12.0), n_random_starts=0)
-    assert cached_segment_time_nlp(problem.degrees, (1,), 3) is first
+    assert cached_segment_time_nlp(problem.degrees, (1,), 3, 7, 1) is first
+    # Reused, so this call spent nothing on building: not the earlier build's time.
     assert result.info["built_now"] is False
-    assert result.info["build_time_s"] > 0.0
+    assert result.info["nlp"] == "cached"
+    assert result.info["build_time_s"] == 0.0
     assert result.info["return_status"] in {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
     out, err = capfd.readouterr()
     assert out == "" and err == ""
+
+
+def test_first_build_reports_its_time():
+    cached_segment_time_nlp.cache_clear()
+    result = solve_ipopt(paper_problem(), n_random_starts=0)
+    assert result.info["built_now"] is True and result.info["nlp"] == "built"
+    assert result.info["build_time_s"] > 0.0
 
 
 def test_caller_start_and_seed_reproducible():
@@ -280,12 +396,24 @@ def test_bad_starts_shape_raises():
         ("n_grid_intervals", 0),
         ("n_slot_layers", 0),
         ("tolerance", -1e-9),
-        ("exchange_tolerance", float("nan")),
+        ("tolerance", float("nan")),
+        ("tolerance", float("inf")),
+        ("tolerance", "1e-9"),
         ("max_rounds", 2.5),
+        ("max_rounds", True),
+        ("max_rounds", 201),
+        ("n_grid_intervals", 201),
+        ("n_slot_layers", 101),
+        ("n_random_starts", 1.0),
+        ("include_upper_start", "no"),
+        ("include_upper_start", 1),
+        ("seed", -1),
+        ("seed", 1.5),
     ],
 )
 def test_bad_options_raise_naming_the_option(option, value):
     from delta_ocp import DeltaOCPError, paper_problem
 
-    with pytest.raises(DeltaOCPError, match=option):
+    with pytest.raises(DeltaOCPError, match=f"{option} .*{value!r}"[:60]) as caught:
         solve_ipopt(paper_problem(), **{option: value})
+    assert "\n" not in str(caught.value)  # one line
