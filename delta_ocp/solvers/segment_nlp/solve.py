@@ -18,10 +18,12 @@ as it is. Scaling stays as the fallback for a loop stopped by its round cap, now
 with a partial variant that stretches only the segments below their upper bound
 (re-checked exactly).
 
-INFEASIBLE is reported only when IPOPT reports the NLP itself infeasible: the NLP
-constrains finitely many points of the continuous limits, so it is a relaxation and
-its infeasibility carries over (as far as IPOPT's infeasibility detection is
-trusted). Any other failure to certify is NOT_CERTIFIED, with the least violating
+INFEASIBLE is reported only when IPOPT reports the NLP itself infeasible, from a
+cold start, on every start of the multi-start: the NLP constrains finitely many
+points of the continuous limits, so it is a relaxation and its infeasibility
+carries over. IPOPT's detection is local (a warm-started round was seen to report a
+feasible relaxation infeasible), hence the cold re-solve and the agreement of all
+starts. Any other failure to certify is NOT_CERTIFIED, with the least violating
 point found.
 """
 
@@ -244,6 +246,11 @@ def _run_start(problem, nlps: _LayeredNLPs, start_s, options: IpoptOptions) -> S
     for _ in range(options.max_rounds):
         nlp = nlps(len(state.layers))
         x_opt, solution = _solve_round(problem, nlp, state, bounds)
+        if state.status in _INFEASIBLE_STATUSES and state.warm:
+            # IPOPT's infeasibility detection is local: stale multipliers can lead it to a
+            # local minimiser of the violation. Only a cold solve's verdict counts.
+            state.warm = {}
+            x_opt, solution = _solve_round(problem, nlp, state, bounds)
         if state.status in _INFEASIBLE_STATUSES:
             infeasible = True
             break
@@ -310,12 +317,6 @@ def _start_point_outcomes(problem, start_rows, tolerance) -> list[StartOutcome]:
 
 
 def _run_all_starts(problem, nlps, start_rows, options):
-    """Run the starts in order; stop at the first whose relaxation IPOPT finds infeasible.
-
-    Every start's NLP relaxes the same continuous problem, so one infeasible relaxation
-    settles the verdict, and IPOPT's infeasibility detection is its slowest outcome
-    (hundreds of iterations): the remaining starts would only repeat it.
-    """
     outcomes: list[StartOutcome] = []
     errors: list[str] = []
     for row in start_rows:
@@ -324,9 +325,6 @@ def _run_all_starts(problem, nlps, start_rows, options):
         except RuntimeError as exc:  # CasADi/IPOPT failures surface as RuntimeError
             logger.warning("IPOPT start %s failed: %s", row.tolist(), exc)
             errors.append(str(exc))
-            continue
-        if outcomes[-1].relaxation_infeasible:
-            break
     return outcomes, errors
 
 
@@ -356,13 +354,13 @@ def _verdict(outcomes: list[StartOutcome], errors: list[str], n_starts: int) -> 
         )
     least = min(outcomes, key=lambda o: o.best.violation)
     statuses = sorted({o.return_status for o in outcomes})
-    if any(o.relaxation_infeasible for o in outcomes):
+    if all(o.relaxation_infeasible for o in outcomes):
         return _Verdict(
             least,
             SolverStatus.INFEASIBLE,
-            "IPOPT reports the finite-point relaxation infeasible, so no time vector in the "
-            f"bounds meets the limits; IPOPT statuses {statuses}; x is the least violating "
-            f"point found (max_violation {least.best.violation:.3g})",
+            "IPOPT reports the finite-point relaxation infeasible from every start, so no "
+            f"time vector in the bounds meets the limits; x is the least violating point "
+            f"found (max_violation {least.best.violation:.3g})",
         )
     return _Verdict(
         least,
@@ -454,7 +452,7 @@ def solve_ipopt(
     OptimizationResult
         ``success`` only if the exact checker certifies ``x`` (max_violation <= tolerance)
         inside the bounds. Otherwise ``status`` is INFEASIBLE when IPOPT reported the
-        relaxation infeasible (sound, see the module doc), NOT_CERTIFIED when it did not,
+        relaxation infeasible from every start (see the module doc), else NOT_CERTIFIED,
         and ``x`` is the least violating point found; SOLVER_ERROR when every start
         raised. ``info`` holds IPOPT's return statuses, the scale factor lambda, rounds
         per start and ``build_time_s`` (what this call spent building the solver: 0 when
@@ -489,7 +487,7 @@ def solve_ipopt(
         "return_statuses": [o.return_status for o in outcomes],
         "scale": verdict.best.best.scale if verdict.best else np.nan,
         "violation_before_scale": verdict.best.best.violation if verdict.best else np.nan,
-        "relaxation_infeasible": any(o.relaxation_infeasible for o in outcomes),
+        "relaxation_infeasible": [o.relaxation_infeasible for o in outcomes],
         "rounds": [o.rounds for o in outcomes],
         "build_time_s": nlps.build_time_s,
         "built_now": nlps.built_now,
