@@ -310,3 +310,33 @@ def test_angle_range_is_exact_against_a_dense_sample(degrees, seed):
     assert np.all(high >= samples.max(axis=0) - 1e-12 * scale)
     assert np.allclose(low, samples.min(axis=0), rtol=0, atol=1e-9 * scale)
     assert np.allclose(high, samples.max(axis=0), rtol=0, atol=1e-9 * scale)
+
+
+@pytest.mark.parametrize("degrees", SEQUENCES, ids=seq_id)
+def test_symbolic_condition_residual_vanishes_at_the_reference_spline(degrees, reference_spline):
+    # The one symbolic construction (used by the NLP's equality rows and by
+    # build_coefficient_function) against the independent local-time Eq. (11) solve:
+    # normalised coefficients are c_m t^m, and there every condition row must be zero.
+    import casadi as ca
+
+    from delta_ocp.trajectory.spline_system import symbolic_condition_residual
+
+    degrees = tuple(degrees)
+    rng = np.random.default_rng(11)
+    n = len(degrees)
+    times = rng.uniform(0.02, 0.5, size=n)
+    knots = rng.uniform(-0.7, 1.4, size=(n + 1, 3))
+    local = reference_spline(knots, times, degrees)
+    stacked = np.concatenate(
+        [piece * times[k] ** np.arange(piece.shape[0])[:, None] for k, piece in enumerate(local)]
+    )
+    residual = symbolic_condition_residual(
+        spline_structure(degrees), ca.DM(times), ca.DM(stacked), ca.DM(knots)
+    )
+    assert np.max(np.abs(np.array(ca.evalf(residual)))) <= 1e-10 * np.max(np.abs(stacked))
+    # And a perturbed coefficient breaks it: the residual is not trivially zero.
+    stacked[1, 0] += 1e-3
+    residual = symbolic_condition_residual(
+        spline_structure(degrees), ca.DM(times), ca.DM(stacked), ca.DM(knots)
+    )
+    assert np.max(np.abs(np.array(ca.evalf(residual)))) > 1e-4

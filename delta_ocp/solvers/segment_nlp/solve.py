@@ -168,6 +168,47 @@ class _Exchange:
     best: Candidate | None = None
 
 
+class _LayeredNLPs:
+    """The NLPs of one problem shape by slot-layer capacity, built on first use (cached).
+
+    Every row costs IPOPT time even while unbounded, so a round with k layers uses the
+    smallest capacity 1, 2, 4, 8, ... (capped at ``n_slot_layers``) that holds them: the
+    paper cases stop within 4 layers and never pay for 30.
+    """
+
+    def __init__(self, problem: SegmentTimeProblem, options: IpoptOptions) -> None:
+        self.key = (
+            problem.degrees,
+            problem.limits.active_orders,
+            int(problem.knots_rad.shape[1]),
+            int(options.n_grid_intervals),
+        )
+        self.max_layers = int(options.n_slot_layers)
+        self.built: dict[int, SegmentTimeNLP] = {}
+        self.build_time_s = 0.0
+
+    def capacity(self, n_layers: int) -> int:
+        return min(1 << max(n_layers - 1, 0).bit_length(), self.max_layers)
+
+    def __call__(self, n_layers: int) -> SegmentTimeNLP:
+        capacity = self.capacity(n_layers)
+        if capacity not in self.built:
+            misses = cached_segment_time_nlp.cache_info().misses
+            start = time.perf_counter()
+            self.built[capacity] = cached_segment_time_nlp(*self.key, capacity)
+            if cached_segment_time_nlp.cache_info().misses > misses:
+                self.build_time_s += time.perf_counter() - start
+        return self.built[capacity]
+
+    @property
+    def built_now(self) -> bool:
+        return self.build_time_s > 0.0
+
+    @property
+    def largest(self) -> SegmentTimeNLP:
+        return self.built[max(self.built)]
+
+
 def _padded_coefficients(problem: SegmentTimeProblem, times: np.ndarray) -> np.ndarray:
     return solve_coefficients(times[None, :], problem.knots_rad, problem.degrees)[0]
 
@@ -205,6 +246,20 @@ def _solve_round(problem, nlp: SegmentTimeNLP, state: _Exchange, bounds):
     state.iterations += int(stats.get("iter_count", 0))
     state.objective_calls += int(stats.get("n_call_nlp_f", 0))
     return np.asarray(solution["x"], dtype=float).ravel(), solution
+
+
+def _solve_round_cold_if_infeasible(problem, nlp: SegmentTimeNLP, state: _Exchange, bounds):
+    """:func:`_solve_round`, re-solved cold when a warm start reports infeasibility.
+
+    IPOPT's infeasibility detection is local: stale multipliers led it to a local
+    minimiser of the violation on a feasible relaxation (random task 10093). Only a
+    cold solve's verdict counts.
+    """
+    x_opt, solution = _solve_round(problem, nlp, state, bounds)
+    if state.status in _INFEASIBLE_STATUSES and state.warm:
+        state.warm = {}
+        x_opt, solution = _solve_round(problem, nlp, state, bounds)
+    return x_opt, solution
 
 
 def _add_layer(problem, nlp: SegmentTimeNLP, state: _Exchange, times, solution, max_layers):
@@ -245,12 +300,7 @@ def _run_start(problem, nlps: _LayeredNLPs, start_s, options: IpoptOptions) -> S
     infeasible = False
     for _ in range(options.max_rounds):
         nlp = nlps(len(state.layers))
-        x_opt, solution = _solve_round(problem, nlp, state, bounds)
-        if state.status in _INFEASIBLE_STATUSES and state.warm:
-            # IPOPT's infeasibility detection is local: stale multipliers can lead it to a
-            # local minimiser of the violation. Only a cold solve's verdict counts.
-            state.warm = {}
-            x_opt, solution = _solve_round(problem, nlp, state, bounds)
+        x_opt, solution = _solve_round_cold_if_infeasible(problem, nlp, state, bounds)
         if state.status in _INFEASIBLE_STATUSES:
             infeasible = True
             break
@@ -369,47 +419,6 @@ def _verdict(outcomes: list[StartOutcome], errors: list[str], n_starts: int) -> 
         f"shown infeasible; IPOPT statuses {statuses}; x is the least violating point "
         f"found (max_violation {least.best.violation:.3g}); try more max_rounds or starts",
     )
-
-
-class _LayeredNLPs:
-    """The NLPs of one problem shape by slot-layer capacity, built on first use (cached).
-
-    Every row costs IPOPT time even while unbounded, so a round with k layers uses the
-    smallest capacity 1, 2, 4, 8, ... (capped at ``n_slot_layers``) that holds them: the
-    paper cases stop within 4 layers and never pay for 30.
-    """
-
-    def __init__(self, problem: SegmentTimeProblem, options: IpoptOptions) -> None:
-        self.key = (
-            problem.degrees,
-            problem.limits.active_orders,
-            int(problem.knots_rad.shape[1]),
-            int(options.n_grid_intervals),
-        )
-        self.max_layers = int(options.n_slot_layers)
-        self.built: dict[int, SegmentTimeNLP] = {}
-        self.build_time_s = 0.0
-
-    def capacity(self, n_layers: int) -> int:
-        return min(1 << max(n_layers - 1, 0).bit_length(), self.max_layers)
-
-    def __call__(self, n_layers: int) -> SegmentTimeNLP:
-        capacity = self.capacity(n_layers)
-        if capacity not in self.built:
-            misses = cached_segment_time_nlp.cache_info().misses
-            start = time.perf_counter()
-            self.built[capacity] = cached_segment_time_nlp(*self.key, capacity)
-            if cached_segment_time_nlp.cache_info().misses > misses:
-                self.build_time_s += time.perf_counter() - start
-        return self.built[capacity]
-
-    @property
-    def built_now(self) -> bool:
-        return self.build_time_s > 0.0
-
-    @property
-    def largest(self) -> SegmentTimeNLP:
-        return self.built[max(self.built)]
 
 
 def solve_ipopt(
