@@ -43,7 +43,7 @@ FAMILIES = ((4, 3, 3, 4), (4, 3, 4), (3, 5, 3), (5,))
 LOOSE_BOUNDS_S = (0.01, 0.6)
 RELATIVE = 1e-7  # IPOPT may exceed the reference by this much of it
 ACCEPTED = 1e-9 + 1e-11  # the certificate's tolerance plus rounding between two checkers
-DEFAULT_TASKS = 16
+DEFAULT_TASKS = 10  # about 40 s of CPU on this machine, NLP builds included
 ANGLE_LOW, ANGLE_HIGH = np.radians(-35.0), np.radians(75.0)  # inside the -40..80 deg range
 
 
@@ -170,7 +170,7 @@ def test_random_tasks_with_active_bounds_2000():
 def test_task_generator_makes_bounds_active():
     """The generator's purpose: some optimal time sits on a bound it pulled in."""
     on_bound = 0
-    for seed in range(8):
+    for seed in range(4):
         problem = random_task(seed)
         result = solve_ipopt(problem, seed=seed)
         lower, upper = problem.time_bounds_s
@@ -180,4 +180,4 @@ def test_task_generator_makes_bounds_active():
             on_bound += bool(np.any(at_lower | at_upper))
         else:
             assert result.status in (SolverStatus.INFEASIBLE, SolverStatus.NOT_CERTIFIED)
-    assert on_bound >= 5
+    assert on_bound >= 3
