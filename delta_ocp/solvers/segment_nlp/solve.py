@@ -55,6 +55,7 @@ __all__ = ["Candidate", "IpoptOptions", "StartOutcome", "certify_by_scaling", "s
 logger = logging.getLogger(__name__)
 
 _INFEASIBLE_STATUSES = frozenset({"Infeasible_Problem_Detected"})
+_SOLVED_STATUSES = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
 
 #: Caps on the integer options, so that a typo cannot build an NLP that never finishes.
 _INTEGER_RANGES = {
@@ -248,15 +249,15 @@ def _solve_round(problem, nlp: SegmentTimeNLP, state: _Exchange, bounds):
     return np.asarray(solution["x"], dtype=float).ravel(), solution
 
 
-def _solve_round_cold_if_infeasible(problem, nlp: SegmentTimeNLP, state: _Exchange, bounds):
-    """:func:`_solve_round`, re-solved cold when a warm start reports infeasibility.
+def _solve_round_cold_on_failure(problem, nlp: SegmentTimeNLP, state: _Exchange, bounds):
+    """:func:`_solve_round`, re-solved cold when a warm-started round does not solve.
 
     IPOPT's infeasibility detection is local: stale multipliers led it to a local
-    minimiser of the violation on a feasible relaxation (random task 10093). Only a
-    cold solve's verdict counts.
+    minimiser of the violation on a feasible relaxation (random task 10093), and warm
+    rounds can also stall at the iteration cap. Only a cold solve's verdict counts.
     """
     x_opt, solution = _solve_round(problem, nlp, state, bounds)
-    if state.status in _INFEASIBLE_STATUSES and state.warm:
+    if state.status not in _SOLVED_STATUSES and state.warm:
         state.warm = {}
         x_opt, solution = _solve_round(problem, nlp, state, bounds)
     return x_opt, solution
@@ -300,7 +301,7 @@ def _run_start(problem, nlps: _LayeredNLPs, start_s, options: IpoptOptions) -> S
     infeasible = False
     for _ in range(options.max_rounds):
         nlp = nlps(len(state.layers))
-        x_opt, solution = _solve_round_cold_if_infeasible(problem, nlp, state, bounds)
+        x_opt, solution = _solve_round_cold_on_failure(problem, nlp, state, bounds)
         if state.status in _INFEASIBLE_STATUSES:
             infeasible = True
             break
@@ -311,7 +312,9 @@ def _run_start(problem, nlps: _LayeredNLPs, start_s, options: IpoptOptions) -> S
         candidate = _candidate(problem, times, violation, options.tolerance)
         if candidate.better_than(state.best):
             state.best = candidate
-        if violation <= options.tolerance:
+        # A round IPOPT did not solve (iteration cap, restoration failure) gives no
+        # critical points worth adding: seen to repeat at 300 iterations for 30 rounds.
+        if violation <= options.tolerance or state.status not in _SOLVED_STATUSES:
             break
         state.x0 = x_opt
         _add_layer(problem, nlp, state, times, solution, options.n_slot_layers)
