@@ -18,8 +18,9 @@ __all__ = ["OptimizationResult", "RawSolution", "SolverStatus"]
 class SolverStatus(enum.Enum):
     """How a solve ended. Feasibility is always judged by the exact certificate."""
 
-    SUCCESS = "success"  # certified feasible
-    INFEASIBLE = "infeasible"  # the motion returned is not certified feasible
+    SUCCESS = "success"  # certified feasible by the certificate
+    INFEASIBLE = "infeasible"  # not certified, and the solver proved no feasible answer exists
+    NOT_CERTIFIED = "not_certified"  # not certified, infeasibility not shown either
     SOLVER_ERROR = "solver_error"  # the solver failed (exception, no motion)
 
     def __str__(self) -> str:
@@ -45,6 +46,9 @@ class RawSolution:
     info : dict
     failed : bool
         The solver itself failed (exception, IPOPT error): status SOLVER_ERROR.
+    infeasibility_proven : bool
+        The solver proved that no feasible answer exists (e.g. IPOPT found every
+        relaxation infeasible): an uncertified answer is then INFEASIBLE, else NOT_CERTIFIED.
     """
 
     trajectory: object | None
@@ -56,6 +60,7 @@ class RawSolution:
     history: dict = field(default_factory=dict)
     info: dict = field(default_factory=dict)
     failed: bool = False
+    infeasibility_proven: bool = False
 
     @classmethod
     def from_segment_times(cls, problem, segment_times_s, **records) -> RawSolution:

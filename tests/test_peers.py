@@ -164,7 +164,7 @@ def test_toppra_never_slower_than_the_spline_it_retimes(optimum, path, limits, p
     raw = dk.solve(problem, "toppra", options={**options, "scale_to_feasible": False})
     # The grid-feasible motion exceeds the limits between grid points: certified as it is.
     assert raw.fun == pytest.approx(info["unscaled_duration_s"], rel=1e-12)
-    assert (raw.status is SolverStatus.INFEASIBLE) == (info["unscaled_max_violation"] > 1e-9)
+    assert (raw.status is SolverStatus.NOT_CERTIFIED) == (info["unscaled_max_violation"] > 1e-9)
     if limits == "v" and path == "spline_optimum":
         # A finding, kept visible: with |q'| alone TOPP-RA's path acceleration is
         # unbounded, so between grid points its motion exceeds |q'| by 20-70 % and,

@@ -83,13 +83,13 @@ def test_trivial_solver_runs_through_the_cli_with_no_other_change(all_upper, tmp
         # either way, so the dense sample decides the verdict independently.
         assert abs(dense / velocity - 1.0) > 0.05
         assert (row["feasible"] == "true") == (dense < velocity)
-        assert row["status"] == ("success" if dense < velocity else "infeasible")
+        assert row["status"] == ("success" if dense < velocity else "not_certified")
 
 
 def test_registry_not_the_solver_decides_success(all_upper):
     problem = dk.paper_problem(max_velocity_rad_s=1.0)  # far too slow for 0.1 s segments
     result = dk.solve(problem, "all_upper")
-    assert result.status is SolverStatus.INFEASIBLE and not result.success
+    assert result.status is SolverStatus.NOT_CERTIFIED and not result.success
     assert result.message == "success!"
     assert result.max_violation > 0.5
     assert result.certificate.velocity_ratio == pytest.approx(result.velocity_ratio)
@@ -203,5 +203,5 @@ def test_pso_with_a_positive_tolerance_is_judged_by_the_certificate():
     # Verdict follows the certificate (and the dense sample agrees where it is decisive).
     assert loose.success == (loose.max_violation <= dk.FEASIBILITY_TOLERANCE)
     if dense > 10.0 * (1 + 1e-6):
-        assert not loose.success and loose.status is SolverStatus.INFEASIBLE
+        assert not loose.success and loose.status is SolverStatus.NOT_CERTIFIED
     assert loose.fun < strict.fun

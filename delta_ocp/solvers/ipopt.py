@@ -12,7 +12,7 @@ import numpy as np
 
 from ..problem import SegmentTimeProblem
 from ..result import RawSolution, SolverStatus
-from .options import OptionsError, check_bool, check_int, check_real
+from .options import OptionsError, check_bool, check_int
 from .registry import SolverSpec
 
 __all__ = ["SPEC", "IPOPTOptions"]
@@ -28,36 +28,32 @@ class IPOPTOptions:
         Extra initial time vectors (e.g. a PSO result), clipped into the bounds.
     n_random_starts : int, starts drawn uniformly in the box from the run's seed
     include_upper_start : bool, also start from every t_k at its upper bound
-    max_rounds : int, cap on exchange rounds (IPOPT solves) per start
-    exchange_tolerance : float, the exchange stops once the exact violation is below it
+    max_rounds : int, cap on exchange rounds (IPOPT solves) per start; the exchange
+        otherwise refines until the certificate's tolerance is met
     n_grid_intervals : int, fixed grid s = i / n_grid_intervals per segment
     n_slot_layers : int, rounds of critical points kept as constraints
+
+    The acceptance tolerance is the certificate's ``FEASIBILITY_TOLERANCE``, not an option.
     """
 
     starts: tuple[tuple[float, ...], ...] | None = None
     n_random_starts: int = 3
     include_upper_start: bool = True
-    max_rounds: int = 10
-    exchange_tolerance: float = 1e-8
+    max_rounds: int = 30
     n_grid_intervals: int = 7
-    n_slot_layers: int = 10
+    n_slot_layers: int = 30
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         set_(
             self,
             "n_random_starts",
-            check_int("n_random_starts", self.n_random_starts, minimum=0, maximum=1000),
+            check_int("n_random_starts", self.n_random_starts, minimum=0, maximum=10_000),
         )
         set_(
             self, "include_upper_start", check_bool("include_upper_start", self.include_upper_start)
         )
         set_(self, "max_rounds", check_int("max_rounds", self.max_rounds, minimum=1, maximum=200))
-        set_(
-            self,
-            "exchange_tolerance",
-            check_real("exchange_tolerance", self.exchange_tolerance, minimum=0.0, maximum=1.0),
-        )
         set_(
             self,
             "n_grid_intervals",
@@ -66,7 +62,7 @@ class IPOPTOptions:
         set_(
             self,
             "n_slot_layers",
-            check_int("n_slot_layers", self.n_slot_layers, minimum=1, maximum=200),
+            check_int("n_slot_layers", self.n_slot_layers, minimum=1, maximum=100),
         )
         set_(self, "starts", _check_starts(self.starts))
         if self.starts is None and self.n_random_starts == 0 and not self.include_upper_start:
@@ -104,6 +100,9 @@ def solve(problem: SegmentTimeProblem, options: IPOPTOptions, seed: int) -> RawS
         message=result.message,
         history=result.history,
         info=result.info,
+        # INFEASIBLE from solve_ipopt means every start's finite-point relaxation was
+        # infeasible, which proves the continuous problem infeasible.
+        infeasibility_proven=result.status is SolverStatus.INFEASIBLE,
     )
 
 

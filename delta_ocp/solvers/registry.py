@@ -170,8 +170,10 @@ def certified_result(
         status = SolverStatus.SOLVER_ERROR
     elif certificate.feasible:
         status = SolverStatus.SUCCESS
-    else:
+    elif raw.infeasibility_proven:
         status = SolverStatus.INFEASIBLE
+    else:
+        status = SolverStatus.NOT_CERTIFIED
     nan = float("nan")
     return OptimizationResult(
         x=np.asarray(raw.x, dtype=float),
