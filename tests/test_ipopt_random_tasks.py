@@ -83,6 +83,8 @@ def random_task(seed: int) -> SegmentTimeProblem:
         upper = float(np.max(times)) * (1.0 - rng.uniform(0.002, 0.08))
     if mode in (1, 2):
         lower = float(np.min(times)) * (1.0 + rng.uniform(0.01, 0.4))
+    if upper <= LOOSE_BOUNDS_S[0]:  # every time on the loose lower bound: nothing to cut
+        upper = LOOSE_BOUNDS_S[1]
     if lower >= upper:  # a raised lower bound above the cut upper one: keep the cut only
         lower = LOOSE_BOUNDS_S[0]
     return SegmentTimeProblem(
