@@ -62,7 +62,6 @@ def _sampled_peaks(problem, times, samples=2001):
 
 def _slsqp_optimum(problem, n_starts=12, seed=0):
     """Best total over SLSQP multi-starts with dense-sample limit constraints (independent)."""
-    lower, upper = problem.time_bounds_s
     limits = [problem.limits.by_order(r) for r in (1, 2, 3)]
     angle_low, angle_high = problem.geometry.joint_limits_rad
     width = angle_high - angle_low
@@ -77,13 +76,18 @@ def _slsqp_optimum(problem, n_starts=12, seed=0):
         rows += [(low - angle_low) / width, (angle_high - high) / width]  # joint range
         return np.concatenate([row.ravel() for row in rows])
 
+    def accept(res):
+        return res.success and np.min(constraint(res.x)) >= -1e-9
+
+    return _slsqp_best(problem, n_starts, seed, constraint, accept, ftol=1e-13, maxiter=300)
+
+
+def _slsqp_best(problem, n_random, seed, constraint, accept, *, ftol, maxiter):
+    """Smallest total over SLSQP runs from the upper bounds and seeded random starts."""
+    lower, upper = problem.time_bounds_s
+    n = problem.n_segments
     rng = np.random.default_rng(seed)
-    starts = np.vstack(
-        [
-            np.full(problem.n_segments, upper),
-            rng.uniform(lower, upper, (n_starts, problem.n_segments)),
-        ]
-    )
+    starts = np.vstack([np.full(n, upper), rng.uniform(lower, upper, (n_random, n))])
     best = np.inf
     for start in starts:
         res = minimize(
@@ -91,11 +95,11 @@ def _slsqp_optimum(problem, n_starts=12, seed=0):
             start,
             jac=lambda t: np.ones_like(t),
             method="SLSQP",
-            bounds=[(lower, upper)] * problem.n_segments,
+            bounds=[(lower, upper)] * n,
             constraints=[{"type": "ineq", "fun": constraint}],
-            options={"ftol": 1e-13, "maxiter": 300},
+            options={"ftol": ftol, "maxiter": maxiter},
         )
-        if res.success and np.min(constraint(res.x)) >= -1e-9:
+        if accept(res):
             best = min(best, float(np.sum(res.x)))
     return best
 
@@ -183,24 +187,15 @@ def _slsqp_exact_optimum(problem, n_random=2, seed=0):
     roots for every extreme; SLSQP keeps the active bounds itself.
     """
     lower, upper = problem.time_bounds_s
-    n = problem.n_segments
-    rng = np.random.default_rng(seed)
-    starts = np.vstack([np.full(n, upper), rng.uniform(lower, upper, (n_random, n))])
-    best = np.inf
-    for start in starts:
-        res = minimize(
-            np.sum,
-            start,
-            jac=lambda t: np.ones_like(t),
-            method="SLSQP",
-            bounds=[(lower, upper)] * n,
-            constraints=[{"type": "ineq", "fun": lambda t: independent_margins(problem, t)}],
-            options={"ftol": 1e-15, "maxiter": 500},
-        )
+
+    def accept(res):
         inside = np.all((res.x >= lower) & (res.x <= upper))
-        if inside and independent_violation(problem, res.x) <= INDEPENDENT:
-            best = min(best, float(np.sum(res.x)))
-    return best
+        return inside and independent_violation(problem, res.x) <= INDEPENDENT
+
+    def margins(times):
+        return independent_margins(problem, times)
+
+    return _slsqp_best(problem, n_random, seed, margins, accept, ftol=1e-15, maxiter=500)
 
 
 @pytest.mark.parametrize(
