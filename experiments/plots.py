@@ -285,17 +285,18 @@ def _best_times(case_runs, n: int) -> np.ndarray | None:
 
 
 def _case_plots(config: ExperimentConfig, case: Case, case_runs, histories, folder: Path):
+    """Every figure of one case, each from its own named step."""
     problem = config.problem(case)
-    n = problem.n_segments
     label = f"case {case.id}"
-    equal = np.full(n, paper.EXAMPLE_SEGMENT_TIME_S)
+    labels = {solver.name: solver.label for solver in config.solvers}
+    equal = np.full(problem.n_segments, paper.EXAMPLE_SEGMENT_TIME_S)
     _joint_figure(
         problem,
         equal,
         f"{label}: every segment {equal[0]:g} s (Section 3.2)",
         folder / "fig06-08_joints_equal_0.5s.png",
     )
-    best = _best_times(case_runs, n)
+    best = _best_times(case_runs, problem.n_segments)
     if best is not None:
         _joint_figure(
             problem,
@@ -303,33 +304,39 @@ def _case_plots(config: ExperimentConfig, case: Case, case_runs, histories, fold
             f"{label}: certified best times",
             folder / "fig06-08_joints_optimised.png",
         )
+        _before_after_figure(problem, best, label, folder)
+    if paper.is_paper_task(problem.key_points_mm):
+        _path_434_figure(problem, equal, label, folder)
+    _convergence_figure(config, case, case_runs, histories, labels, label, folder)
+    _solvers_figure(problem, case_runs, labels, label, folder)
 
-    if tuple(problem.degrees) == (4, 3, 3, 4):
-        keep = [0, 1, 3, 4]  # 4-3-4 drops the added mid point h4
-        baseline = SegmentTimeProblem(
-            problem.key_points_mm[keep],
-            problem.limits,
-            problem.time_bounds_s,
-            (4, 3, 4),
-            problem.geometry,
-        )
-        _, path_434, _ = _cartesian_samples(baseline, baseline.spline(np.full(3, 0.5)))
-        _, path_4334, _ = _cartesian_samples(problem, problem.spline(equal))
-        figure = plt.figure(figsize=(8, 6.5), constrained_layout=True)
-        ax = figure.add_subplot(projection="3d")
-        plot_cartesian_path(
-            [("4–3–4 (h0, h1, h2, h3)", path_434), ("4–3–3–4 (with h4)", path_4334)],
-            key_points_mm=problem.key_points_mm,
-            ax=ax,
-            title=f"{label}: Cartesian path, 0.5 s per segment (Fig. 9; paper: 4–3–4 "
-            f"peaks near {paper.REPORTED_434_PEAK_HEIGHT_MM:g} mm)",
-        )
-        figure.savefig(folder / "fig09_path_434_vs_4334.png", dpi=120)
-        plt.close(figure)
 
-    labels = {solver.name: solver.label for solver in config.solvers}
+def _path_434_figure(problem, equal, label: str, folder: Path) -> None:
+    """Fig. 9: the paper's 4-3-4 path (without h4) against its 4-3-3-4, 0.5 s per segment."""
+    keep = list(paper.PATH_434_POINT_INDICES)
+    baseline = SegmentTimeProblem(
+        problem.key_points_mm[keep], problem.limits, problem.time_bounds_s, (4, 3, 4),
+        problem.geometry,
+    )  # fmt: skip
+    _, path_434, _ = _cartesian_samples(baseline, baseline.spline(np.full(3, 0.5)))
+    _, path_4334, _ = _cartesian_samples(problem, problem.spline(equal))
+    figure = plt.figure(figsize=(8, 6.5), constrained_layout=True)
+    ax = figure.add_subplot(projection="3d")
+    plot_cartesian_path(
+        [("4–3–4 (h0, h1, h2, h3)", path_434), ("4–3–3–4 (with h4)", path_4334)],
+        key_points_mm=problem.key_points_mm,
+        ax=ax,
+        title=f"{label}: Cartesian path, 0.5 s per segment (Fig. 9; paper: 4–3–4 "
+        f"peaks near {paper.REPORTED_434_PEAK_HEIGHT_MM:g} mm)",
+    )
+    figure.savefig(folder / "fig09_path_434_vs_4334.png", dpi=120)
+    plt.close(figure)
+
+
+def _convergence_figure(config, case, case_runs, histories, labels, label: str, folder: Path):
+    """Fig. 10: best-so-far per iteration of every solver that records one."""
     iterative = [s.name for s in config.solvers if s.spec.convergence_key == "best_fitness"]
-    pso_histories = {
+    groups = {
         solver: [
             histories[k]
             for k in sorted(histories)
@@ -337,81 +344,77 @@ def _case_plots(config: ExperimentConfig, case: Case, case_runs, histories, fold
         ]
         for solver in iterative
     }
-    pso_histories = {s: h for s, h in pso_histories.items() if h}
-    if pso_histories:
-        figure, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
-        for index, (solver, group) in enumerate(pso_histories.items()):
-            plot_convergence(group, label=labels[solver], ax=ax, colour=f"C{index}")
-        feasible_best = case_runs.loc[case_runs["feasible"], "total_time_s"]
-        if len(feasible_best):
-            ax.axhline(
-                float(feasible_best.min()),
-                color="k",
-                linestyle="--",
-                linewidth=1.0,
-                label=f"best certified (all solvers) {feasible_best.min():.5f} s",
-            )
-            ax.legend(fontsize=8)
-        ax.set_title(f"{label}: PSO convergence (Fig. 10); infeasible bests are not drawn")
-        figure.savefig(folder / "fig10_convergence.png", dpi=120)
-        plt.close(figure)
-
-    if best is not None:
-        before = np.full(n, paper.BASELINE_SEGMENT_TIME_S)
-        t_before, path_before, speed_before = _cartesian_samples(problem, problem.spline(before))
-        t_after, path_after, speed_after = _cartesian_samples(problem, problem.spline(best))
-        figure = plt.figure(figsize=(12, 5), constrained_layout=True)
-        ax3d = figure.add_subplot(1, 2, 1, projection="3d")
-        plot_cartesian_path(
-            [
-                (f"before: t_i = 0.1 s (total {before.sum():.4f} s)", path_before),
-                (f"after: optimised (total {best.sum():.4f} s)", path_after),
-            ],
-            key_points_mm=problem.key_points_mm,
-            ax=ax3d,
-            mark_peak=False,
-            title="path (a joint-space spline: its shape shifts a little with the times)",
+    groups = {s: h for s, h in groups.items() if h}
+    if not groups:
+        return
+    figure, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
+    for index, (solver, group) in enumerate(groups.items()):
+        plot_convergence(group, label=labels[solver], ax=ax, colour=f"C{index}")
+    feasible_best = case_runs.loc[case_runs["feasible"], "total_time_s"]
+    if len(feasible_best):
+        ax.axhline(
+            float(feasible_best.min()),
+            color="k",
+            linestyle="--",
+            linewidth=1.0,
+            label=f"best certified (all solvers) {feasible_best.min():.5f} s",
         )
-        plot_cartesian_speed(
-            [
-                ("before: t_i = 0.1 s", t_before, speed_before),
-                ("after: optimised", t_after, speed_after),
-            ],
-            ax=figure.add_subplot(1, 2, 2),
-            title="effector speed",
-        )
-        figure.suptitle(f"{label}: before and after optimisation (Fig. 11)")
-        figure.savefig(folder / "fig11_path_before_after.png", dpi=120)
-        plt.close(figure)
+        ax.legend(fontsize=8)
+    ax.set_title(f"{label}: PSO convergence (Fig. 10); infeasible bests are not drawn")
+    figure.savefig(folder / "fig10_convergence.png", dpi=120)
+    plt.close(figure)
 
+
+def _before_after_figure(problem, best, label: str, folder: Path) -> None:
+    """Fig. 11: path and effector speed at 0.1 s per segment and at the optimised times."""
+    before = np.full(problem.n_segments, paper.BASELINE_SEGMENT_TIME_S)
+    t_before, path_before, speed_before = _cartesian_samples(problem, problem.spline(before))
+    t_after, path_after, speed_after = _cartesian_samples(problem, problem.spline(best))
+    figure = plt.figure(figsize=(12, 5), constrained_layout=True)
+    ax3d = figure.add_subplot(1, 2, 1, projection="3d")
+    plot_cartesian_path(
+        [
+            (f"before: t_i = 0.1 s (total {before.sum():.4f} s)", path_before),
+            (f"after: optimised (total {best.sum():.4f} s)", path_after),
+        ],
+        key_points_mm=problem.key_points_mm,
+        ax=ax3d,
+        mark_peak=False,
+        title="path (a joint-space spline: its shape shifts a little with the times)",
+    )
+    plot_cartesian_speed(
+        [
+            ("before: t_i = 0.1 s", t_before, speed_before),
+            ("after: optimised", t_after, speed_after),
+        ],
+        ax=figure.add_subplot(1, 2, 2),
+        title="effector speed",
+    )
+    figure.suptitle(f"{label}: before and after optimisation (Fig. 11)")
+    figure.savefig(folder / "fig11_path_before_after.png", dpi=120)
+    plt.close(figure)
+
+
+def _solvers_figure(problem, case_runs, labels, label: str, folder: Path) -> None:
+    """Total time and wall time per solver, the paper's best row marked on its task."""
     figure, axes = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
     plot_solver_boxes(case_runs, "total_time_s", ax=axes[0], ylabel="total time (s)", labels=labels)
     axes[0].set_title("total motion time per solver")
-    if n == len(paper.TABLE3[0][0]) and np.allclose(
-        problem.key_points_mm, [p for _, p, _ in paper.TABLE2]
-    ):
+    if paper.is_paper_task(problem.key_points_mm):
         times, printed = paper.TABLE3[0]
-        verdict = (
-            "feasible"
-            if problem.evaluate(np.array([times])).check.feasible[0]
-            else ("infeasible here")
-        )
+        feasible = problem.evaluate(np.array([times])).check.feasible[0]
         axes[0].axhline(
             printed,
             color="tab:purple",
             linestyle="--",
             linewidth=1.0,
-            label=f"paper's best {printed:.4f} s ({verdict})",
+            label=f"paper's best {printed:.4f} s ({'feasible' if feasible else 'infeasible here'})",
         )
         axes[0].legend(fontsize=8)
     plot_solver_boxes(
-        case_runs,
-        "wall_time_s",
-        ax=axes[1],
-        ylabel="wall time per run (s)",
-        log=True,
+        case_runs, "wall_time_s", ax=axes[1], ylabel="wall time per run (s)", log=True,
         labels=labels,
-    )
+    )  # fmt: skip
     axes[1].set_title("solver runtime per run")
     figure.suptitle(f"{label}: {len(case_runs)} runs")
     figure.savefig(folder / "solvers_time_and_runtime.png", dpi=120)
