@@ -15,7 +15,9 @@ Axes; :func:`write_plots` composes them into the paper's figures:
   variant, median with IQR and min–max bands over seeds (Fig. 10);
 - ``fig11_path_before_after.png``: the path and the Cartesian speed for every
   segment at 0.1 s and for the optimised times (Fig. 11);
-- ``solvers_time_and_runtime.png``: total time and wall time per solver.
+- ``solvers_time_and_runtime.png``: total time and wall time per solver;
+- ``methods_joint_velocity.png`` (cases with motions of their own, e.g. the OCP bound
+  or a peer): every method's certified best motion, joint velocity on shared axes.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import numpy as np
 
 from delta_ocp import forward_kinematics, jacobian
 from delta_ocp.problem import SegmentTimeProblem
+from delta_ocp.trajectory.piecewise import PiecewisePolynomial
 from delta_ocp.trajectory.spline import JointSpline
 
 from . import paper
@@ -309,6 +312,56 @@ def _case_plots(config: ExperimentConfig, case: Case, case_runs, histories, fold
         _path_434_figure(problem, equal, label, folder)
     _convergence_figure(config, case, case_runs, histories, labels, label, folder)
     _solvers_figure(problem, case_runs, labels, label, folder)
+    _methods_figure(problem, case_runs, histories, labels, label, folder)
+
+
+def _best_motions(problem, case_runs, histories) -> dict:
+    """{solver label: certified best motion}: splines from t_k, other motions from histories."""
+    columns = [f"t_{k + 1}" for k in range(problem.n_segments)]
+    motions = {}
+    for solver, group in case_runs[case_runs["feasible"]].groupby("solver", sort=False):
+        best = group.sort_values(["total_time_s", "seed"], kind="stable").iloc[0]
+        times = best[columns].to_numpy(float)
+        if np.all(np.isfinite(times)):
+            motions[solver] = problem.spline(times)
+            continue
+        history = histories.get((best["case"], solver, int(best["seed"])), {})
+        if "motion_breakpoints_s" in history:
+            motions[solver] = PiecewisePolynomial(
+                history["motion_breakpoints_s"], history["motion_coefficients"]
+            )
+    return motions
+
+
+def _methods_figure(problem, case_runs, histories, labels, label: str, folder: Path) -> None:
+    """Joint velocity of every method's certified best motion on shared axes, limits dashed.
+
+    Drawn only where some answer is a motion of its own (the OCP bound, a retimed path, a
+    stop-and-go plan): for spline answers alone the joint figures above say it all.
+    """
+    motions = _best_motions(problem, case_runs, histories)
+    if all(isinstance(m, JointSpline) for m in motions.values()):
+        return
+    joints = problem.knots_rad.shape[1]
+    figure, axes = plt.subplots(joints, 1, figsize=(9, 2.6 * joints), sharex=True,
+                                constrained_layout=True)  # fmt: skip
+    limit = float(np.max(problem.limits.max_velocity_rad_s))
+    for index, (solver, motion) in enumerate(motions.items()):
+        samples = motion.sample(801)
+        name = f"{labels.get(solver, solver)} ({motion.duration_s:.4f} s)"
+        for joint, ax in enumerate(axes):
+            velocity = samples["velocity_rad_s"][:, joint]
+            ax.plot(samples["time_s"], velocity, color=f"C{index}", linewidth=1.2, label=name)
+    for joint, ax in enumerate(axes):
+        for sign in (1.0, -1.0):
+            ax.axhline(sign * limit, color="k", linestyle="--", linewidth=0.8)
+        ax.set_ylabel(f"joint {joint + 1} (rad/s)")
+        ax.grid(True, alpha=0.3)
+    axes[0].legend(fontsize=7, ncol=2)
+    axes[-1].set_xlabel("time (s)")
+    figure.suptitle(f"{label}: joint velocity of each method's certified best motion")
+    figure.savefig(folder / "methods_joint_velocity.png", dpi=120)
+    plt.close(figure)
 
 
 def _path_434_figure(problem, equal, label: str, folder: Path) -> None:

@@ -132,12 +132,27 @@ def stable_sort_key(config: ExperimentConfig):
     return lambda key: (cases[key[0]], solvers[key[1]], key[2])
 
 
+def motion_history(result) -> dict:
+    """The motion of an answer that is not a spline of the case (OCP, TOPP-RA, Ruckig).
+
+    Its breakpoints and normalised coefficients go into histories.jsonl so the plots can
+    draw it; a spline answer is rebuilt from its t_k columns instead.
+    """
+    if result.segment_times_s is not None or result.trajectory is None:
+        return {}
+    return {
+        "motion_breakpoints_s": result.trajectory.breakpoints_s,
+        "motion_coefficients": result.trajectory.coefficients,
+    }
+
+
 def execute_run(spec: RunSpec) -> FinishedRun:
     """Solve one run and return its certified row and history. Never raises for a solver."""
     case, label, seed = spec.key
     try:
         result = solve(spec.problem, spec.solver.solver, seed=seed, options=spec.solver.options)
-        return FinishedRun(RunRecord.from_result(case, label, seed, result), dict(result.history))
+        history = dict(result.history) | motion_history(result)
+        return FinishedRun(RunRecord.from_result(case, label, seed, result), history)
     except Exception as exc:  # one failed solve is a row, not a crashed experiment
         logger.warning("%s seed %d on %s failed: %s", label, seed, case, exc)
         return FinishedRun(RunRecord.failure(case, label, seed, exc), {})

@@ -61,6 +61,13 @@ def _gap_pct(value, best):
     return 100.0 * (value - best) / best if np.isfinite(best) and best > 0 else np.nan
 
 
+def _median_certified(group: pd.DataFrame, feasible, column: str) -> float:
+    """Median of ``column`` over the certified runs (NaN if none, or no such column)."""
+    if column not in group or not feasible.any():
+        return np.nan
+    return float(group.loc[feasible, column].astype(float).median())
+
+
 def _case_references(runs: pd.DataFrame, case: str, ocp_labels) -> dict[str, float]:
     """Best certified spline answer (rows with t_1) and best certified OCP bound of a case."""
     certified = runs[(runs["case"] == case) & runs["feasible"]]
@@ -103,6 +110,7 @@ def summary_table(runs: pd.DataFrame, config: ExperimentConfig | None = None) ->
             "worst_certified_total_time_s": float(total.max()) if len(total) else np.nan,
             "std_certified_total_time_s": float(total.std(ddof=0)) if len(total) else np.nan,
             "max_violation_worst": float(group["max_violation"].max()),
+            "median_peak_jerk_rad_s3": _median_certified(group, feasible, "max_jerk_rad_s3"),
             "median_wall_time_s": float(group["wall_time_s"].median()),
             "median_n_evaluations": float(group["n_evaluations"].median()),
             "gap_median_to_best_certified_pct": _gap_pct(median, reference["spline"]),

@@ -333,3 +333,35 @@ def test_check_wrong_number_of_times(capsys):
     assert main(["check", "paper", "--times", "0.1", "0.1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--times" in err[0]
+
+
+def test_motion_answers_are_kept_and_drawn(tmp_path):
+    """An answer that is a motion of its own (the OCP bound) has no t_k; its motion is in
+    histories.jsonl, rebuilds with the row's time and certificate, and is drawn."""
+    from delta_ocp.trajectory.piecewise import PiecewisePolynomial
+    from experiments.config import parse_config
+    from experiments.store import read_histories, read_runs
+
+    text = (
+        'name = "motions"\n[task]\npoints_mm = [[-150, 0, 750], [-150, 0, 800], [0, 0, 850], '
+        "[150, 0, 800], [150, 0, 750]]\n[limits]\nmax_velocity_rad_s = 10.0\n"
+        "max_acceleration_rad_s2 = 400.0\nsegment_time_bounds_s = [0.01, 0.1]\n"
+        "[solvers.improved_pso]\nseeds = 1\nparticles = 6\niterations = 10\n"
+        "[solvers.ocp]\nseeds = 1\nn_intervals = 6\n"
+    )
+    config_path = tmp_path / "motions.toml"
+    config_path.write_text(text)
+    out = tmp_path / "out"
+    assert main(["run", str(config_path), "--out", str(out)]) == 0
+    _, rows = read_runs(out / "runs.csv")
+    ocp = next(r for r in rows if r["solver"] == "ocp")
+    assert ocp["feasible"] == "true" and ocp["t_1"] == ""
+    history = read_histories(out / "histories.jsonl")[(ocp["case"], "ocp", 0)]
+    motion = PiecewisePolynomial(history["motion_breakpoints_s"], history["motion_coefficients"])
+    assert motion.duration_s == pytest.approx(float(ocp["total_time_s"]), rel=1e-12)
+    problem = parse_config(text).problem(ocp["case"])
+    peak = np.max(np.abs(motion.sample(20001)["velocity_rad_s"]))  # dense, independent
+    assert peak <= 10.0 * (1 + 1e-6)
+    drawn = list((out / "plots").rglob("methods_joint_velocity.png"))
+    assert len(drawn) == 1 and drawn[0].stat().st_size > 0
+    assert problem.certify(motion).max_violation <= 1e-9
