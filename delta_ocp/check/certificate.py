@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .limits import check_limits
 from .peaks import exact_peaks
 
 __all__ = ["FEASIBILITY_TOLERANCE", "Certificate", "certify"]
@@ -83,22 +84,6 @@ class Certificate:
     task_violation: float
     feasible: bool
 
-    @property
-    def rate_violation(self) -> float:
-        """Largest ratio - 1 over the limited rate orders."""
-        ratios = [self.velocity_ratio, self.acceleration_ratio, self.jerk_ratio]
-        return max(r for r in ratios if np.isfinite(r)) - 1.0
-
-
-def _rate_ratios(peaks, limits) -> tuple[float, float, float]:
-    ratios = []
-    for order in (1, 2, 3):
-        limit = limits.by_order(order)
-        ratios.append(
-            float(np.max(peaks.by_order(order) / limit)) if limit is not None else float("nan")
-        )
-    return tuple(ratios)
-
 
 def _key_point_violation(trajectory, knots) -> float:
     """Largest |q - knot| at the key points, rad; inf if the motion cannot show it passes them.
@@ -127,11 +112,12 @@ def certify(problem, trajectory, segment_times_s=None) -> Certificate:
         The segment times of a segment-time answer, checked against the time bounds.
     """
     peaks = exact_peaks(trajectory.coefficients[None], trajectory.durations_s[None]).squeeze()
-    ratios = _rate_ratios(peaks, problem.limits)
     lower, upper = problem.geometry.joint_limits_rad
     width = upper - lower
     low, high = trajectory.angle_range()
     range_violation = float(np.max(np.maximum(lower - low, high - upper)) / width)
+    # The batched checker's ratios and limit violation, for a batch of one motion.
+    check = check_limits(peaks, problem.limits, joint_range_violation=np.array([range_violation]))
     knots = problem.knots_rad
     key_violation = _key_point_violation(trajectory, knots) / width
     end_rates = np.abs(trajectory.velocity(trajectory.breakpoints_s[[0, -1]]))
@@ -141,7 +127,7 @@ def certify(problem, trajectory, segment_times_s=None) -> Certificate:
         times = np.asarray(segment_times_s, dtype=float)
         t_low, t_high = problem.time_bounds_s
         bounds_violation = float(np.max(np.maximum(t_low - times, times - t_high)) / t_high)
-    max_violation = float(max([r - 1.0 for r in ratios if np.isfinite(r)] + [range_violation]))
+    max_violation = float(check.max_violation[0])
     task_violation = max(key_violation, rest_violation)
     if np.isfinite(bounds_violation):
         task_violation = max(task_violation, bounds_violation)
@@ -150,9 +136,9 @@ def certify(problem, trajectory, segment_times_s=None) -> Certificate:
         peak_velocity_rad_s=float(np.max(peaks.velocity_rad_s)),
         peak_acceleration_rad_s2=float(np.max(peaks.acceleration_rad_s2)),
         peak_jerk_rad_s3=float(np.max(peaks.jerk_rad_s3)),
-        velocity_ratio=ratios[0],
-        acceleration_ratio=ratios[1],
-        jerk_ratio=ratios[2],
+        velocity_ratio=float(check.velocity_ratio[0]),
+        acceleration_ratio=float(check.acceleration_ratio[0]),
+        jerk_ratio=float(check.jerk_ratio[0]),
         min_angle_rad=low,
         max_angle_rad=high,
         joint_range_violation=range_violation,

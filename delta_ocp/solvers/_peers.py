@@ -66,10 +66,9 @@ def segment_time_answer(
     """Return the RawSolution of a segment-time peer (the registry certifies it)."""
     times, which = counted.answer(fallback_s)
     times = np.clip(times, problem.lower_bounds_s, problem.upper_bounds_s)
-    return RawSolution(
-        trajectory=problem.spline(times),
-        x=times,
-        segment_times_s=times,
+    return RawSolution.from_segment_times(
+        problem,
+        times,
         nit=nit,
         nfev=counted.n_evaluations,
         message=which,
