@@ -18,6 +18,16 @@ from .registry import SolverSpec
 __all__ = ["SPEC", "IPOPTOptions"]
 
 
+#: Caps on the integer options (shared with ``solve_ipopt``'s own validation), so that a
+#: typo cannot build an NLP that never finishes.
+INTEGER_RANGES = {
+    "max_rounds": (1, 200),
+    "n_random_starts": (0, 10_000),
+    "n_grid_intervals": (1, 200),
+    "n_slot_layers": (1, 100),
+}
+
+
 @dataclass(frozen=True)
 class IPOPTOptions:
     """Options of the certified IPOPT solve (:func:`.segment_nlp.solve.solve_ipopt`).
@@ -45,24 +55,10 @@ class IPOPTOptions:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(
-            self,
-            "n_random_starts",
-            check_int("n_random_starts", self.n_random_starts, minimum=0, maximum=10_000),
-        )
+        for name, (low, high) in INTEGER_RANGES.items():
+            set_(self, name, check_int(name, getattr(self, name), minimum=low, maximum=high))
         set_(
             self, "include_upper_start", check_bool("include_upper_start", self.include_upper_start)
-        )
-        set_(self, "max_rounds", check_int("max_rounds", self.max_rounds, minimum=1, maximum=200))
-        set_(
-            self,
-            "n_grid_intervals",
-            check_int("n_grid_intervals", self.n_grid_intervals, minimum=1, maximum=200),
-        )
-        set_(
-            self,
-            "n_slot_layers",
-            check_int("n_slot_layers", self.n_slot_layers, minimum=1, maximum=100),
         )
         set_(self, "starts", _check_starts(self.starts))
         if self.starts is None and self.n_random_starts == 0 and not self.include_upper_start:

@@ -43,6 +43,7 @@ from ...errors import DeltaOCPError
 from ...problem import SegmentTimeProblem
 from ...result import OptimizationResult, SolverStatus
 from ...trajectory.spline_system import solve_coefficients, spline_structure
+from ..ipopt import INTEGER_RANGES
 from .build import (
     DEFAULT_GRID_INTERVALS,
     DEFAULT_SLOT_LAYERS,
@@ -56,14 +57,6 @@ logger = logging.getLogger(__name__)
 
 _INFEASIBLE_STATUSES = frozenset({"Infeasible_Problem_Detected"})
 _SOLVED_STATUSES = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
-
-#: Caps on the integer options, so that a typo cannot build an NLP that never finishes.
-_INTEGER_RANGES = {
-    "max_rounds": (1, 200),
-    "n_random_starts": (0, 10_000),
-    "n_grid_intervals": (1, 200),
-    "n_slot_layers": (1, 100),
-}
 
 
 @dataclass(frozen=True)
@@ -79,7 +72,7 @@ class IpoptOptions:
     n_slot_layers: int = DEFAULT_SLOT_LAYERS
 
     def __post_init__(self) -> None:
-        for name, (low, high) in _INTEGER_RANGES.items():
+        for name, (low, high) in INTEGER_RANGES.items():
             value = getattr(self, name)
             if not _is_int(value) or not low <= value <= high:
                 raise DeltaOCPError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
