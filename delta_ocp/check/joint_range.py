@@ -13,9 +13,9 @@ from math import comb
 
 import numpy as np
 
-from ..trajectory.polynomial import companion_roots, derivative, horner
+from ..trajectory.polynomial import polynomial_extremes
 
-__all__ = ["bernstein_matrix", "exact_extremes", "joint_range_violation"]
+__all__ = ["bernstein_matrix", "joint_range_violation"]
 
 
 @lru_cache(maxsize=16)
@@ -50,33 +50,7 @@ def joint_range_violation(coefficients: np.ndarray, joint_limits_rad) -> np.ndar
     excess /= width
     close = np.flatnonzero(excess > 0.0)  # only a hull that crosses a limit needs roots
     if close.size:
-        exact_low, exact_high = exact_extremes(flat[:, close].T)
+        # The certificate's own routine, so the swarm and the verdict see the same extremes.
+        exact_low, exact_high = polynomial_extremes(flat[:, close].T)
         excess[close] = np.maximum(lower - exact_low, exact_high - upper) / width
     return excess.reshape(batch, pieces * joints).max(axis=1)
-
-
-def exact_extremes(coeffs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Return (min, max) over s in [0, 1] of polynomials (K, D + 1), powers last.
-
-    Candidates are the end points and the real parts of the roots of p' (companion
-    eigenvalues) inside [0, 1], grouped by true degree so that zero-padded pieces
-    never meet a vanishing leading coefficient. A root found to ~1e-12 changes the
-    value at an extremum only to second order, so no polishing is needed; complex
-    roots add harmless interior candidates.
-    """
-    low = np.minimum(coeffs[:, 0], coeffs.sum(axis=1))
-    high = np.maximum(coeffs[:, 0], coeffs.sum(axis=1))
-    nonzero = coeffs != 0.0
-    degrees = np.where(nonzero.any(axis=1), coeffs.shape[1] - 1 - np.argmax(nonzero[:, ::-1], 1), 0)
-    for degree in np.unique(degrees[degrees >= 2]):
-        rows = np.flatnonzero(degrees == degree)
-        polys = coeffs[rows, : degree + 1]
-        slope = derivative(polys)  # (k, degree), its leading coefficient is non-zero
-        if degree == 2:
-            roots = -slope[:, :1] / slope[:, 1:2]
-        else:
-            roots = np.real(companion_roots(slope, slope[:, -1]))
-        values = horner(polys, np.clip(roots, 0.0, 1.0))
-        low[rows] = np.minimum(low[rows], values.min(axis=1))
-        high[rows] = np.maximum(high[rows], values.max(axis=1))
-    return low, high
