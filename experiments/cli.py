@@ -1,4 +1,4 @@
-"""The ``delta-ocp`` command line: ``run``, ``ik`` and ``check``.
+"""The ``delta-ocp`` command line: ``run``, ``sweep``, ``ik`` and ``check``.
 
 Exit codes of ``run`` (one line on stderr for each but 0):
 
@@ -39,6 +39,7 @@ from .runner import (
     run_experiment,
     sigterm_as_interrupt,
 )
+from .sweep_cli import add_sweep_parser, command_sweep
 
 __all__ = ["default_config_text", "main", "resolve_config"]
 
@@ -136,6 +137,8 @@ def _build_parser() -> argparse.ArgumentParser:
     run.add_argument(
         "-v", "--verbose", action="count", default=0, dest="verbose_sub", help=argparse.SUPPRESS
     )
+
+    add_sweep_parser(commands)
 
     ik = commands.add_parser("ik", help="joint angles (deg) of a Cartesian point (mm)")
     for axis in "XYZ":
@@ -373,6 +376,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "run":
             return _command_run(args, argv)
+        if args.command == "sweep":
+            return command_sweep(args, argv)
         if args.command == "ik":
             return _command_ik(args)
         return _command_check(args)

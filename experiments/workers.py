@@ -23,7 +23,14 @@ import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 
-__all__ = ["MAX_JOBS_PER_CORE", "completed", "effective_jobs", "worker_pool"]
+__all__ = [
+    "MAX_JOBS_PER_CORE",
+    "completed",
+    "effective_jobs",
+    "end_workers",
+    "process_pool",
+    "worker_pool",
+]
 
 logger = logging.getLogger(__name__)
 
@@ -95,6 +102,24 @@ def _end_workers(pool: ProcessPoolExecutor) -> None:
     for process in list((getattr(pool, "_processes", None) or {}).values()):
         with contextlib.suppress(Exception):
             process.kill()
+
+
+def process_pool(jobs: int, *, plotting: bool = False) -> ProcessPoolExecutor:
+    """Return a pool of ``jobs`` parent-bound worker processes (even for ``jobs == 1``).
+
+    The caller shuts it down (:func:`end_workers` first to stop running tasks at once).
+    """
+    return ProcessPoolExecutor(
+        max_workers=jobs,
+        mp_context=_context(),
+        initializer=_init_worker,
+        initargs=(os.getpid(), plotting),
+    )
+
+
+def end_workers(pool: ProcessPoolExecutor) -> None:
+    """Kill the pool's worker processes now (their running tasks are lost)."""
+    _end_workers(pool)
 
 
 @contextlib.contextmanager
