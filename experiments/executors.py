@@ -101,11 +101,12 @@ class DaskExecutor:
                     dashboard_address=None,
                     silence_logs=logging.ERROR,
                 )
-            self._client = distributed.Client(self._cluster, set_as_default=False)
+            # The default client: distributed.wait looks it up (this process owns it for the sweep).
+            self._client = distributed.Client(self._cluster, set_as_default=True)
         else:
             try:
                 self._client = distributed.Client(
-                    address, set_as_default=False, timeout=DASK_WORKER_WAIT_S
+                    address, set_as_default=True, timeout=DASK_WORKER_WAIT_S
                 )
             except (OSError, TimeoutError) as exc:
                 raise ConfigError(f"--scheduler {address!r}: cannot connect ({exc})") from None

@@ -8,11 +8,14 @@ costs little; their size never changes a row (a row depends on its unit alone).
 Failures (a worker that dies, a chunk past its deadline, any exception from the
 executor) are handled the same way on every executor:
 
-- the units of a failed chunk, and of every chunk lost with it (a dead local worker
-  breaks its pool; a timeout restarts every worker), become *suspects*;
-- suspects run alone, one unit at a time, so a failure there is that unit's: it is
-  counted, and the unit retried once; a second failure is its row, with status
-  ``timeout`` or ``worker_died`` (``first_status`` keeps the first attempt's);
+- a failed start is counted for every unit of the failed chunk (which of its units
+  was at fault cannot be told; a dead local worker breaks its whole pool, so every
+  chunk in flight fails with it), and each is retried once, alone, so the retry's
+  outcome is that unit's own; a second failure is the unit's row, with status
+  ``timeout`` or ``worker_died``; ``attempts`` counts the starts and ``first_status``
+  keeps the first failure's status;
+- chunks killed only because a timeout restarted every worker are not at fault: their
+  units are rerun alone with nothing counted;
 - the rest of the sweep goes on.
 
 Rows are written strictly in the stable unit order (:mod:`experiments.sweep_journal`),
@@ -69,6 +72,20 @@ class SweepOutcome:
     n_new_rows: int
     wall_time_s: float
     n_failures: int
+    peak_rss_mb: float | None = None
+    peak_worker_rss_mb: float | None = None
+
+
+def _peak_rss_mb() -> tuple[float | None, float | None]:
+    """Peak resident memory of this process and of its largest finished child, MB."""
+    try:
+        import resource
+    except ImportError:  # not on this platform
+        return None, None
+    # ru_maxrss is in kB on Linux (bytes on macOS, where this reads 1024 x too high).
+    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+    return own, children or None
 
 
 @dataclass
@@ -76,7 +93,7 @@ class _Chunk:
     start: int
     stop: int
     deadline: float
-    alone: bool  # a suspect run alone: a failure is its own
+    alone: bool  # a suspect retried alone
 
     @property
     def units(self) -> range:
@@ -144,6 +161,8 @@ class _Dispatcher:
     # --- collecting ------------------------------------------------------------------------
 
     def _collect(self) -> None:
+        if not self.in_flight:  # cannot happen while rows are missing; never wait forever
+            raise RuntimeError("sweep dispatcher: no chunk in flight but rows missing")
         now = time.monotonic()
         timeout = max(0.0, min(c.deadline for c in self.in_flight.values()) - now)
         done = self.executor.wait(list(self.in_flight), timeout)
@@ -162,7 +181,11 @@ class _Dispatcher:
             self._reset(overdue)
 
     def _reset(self, overdue: list) -> None:
-        """Restart the workers; the overdue chunks timed out, the others are lost with them."""
+        """Restart the workers; the overdue chunks timed out, the others are lost with them.
+
+        A chunk lost only because the reset killed it is not at fault: its units run
+        alone next without a failure counted.
+        """
         lost = dict(self.in_flight)
         self.in_flight.clear()
         self.executor.reset()
@@ -178,9 +201,7 @@ class _Dispatcher:
         cost = wall / max(len(rows), 1)
         previous = self.cost_per_unit_s
         self.cost_per_unit_s = (
-            cost
-            if previous is None
-            else (COST_SMOOTHING * cost + (1.0 - COST_SMOOTHING) * previous)
+            cost if previous is None else COST_SMOOTHING * cost + (1.0 - COST_SMOOTHING) * previous
         )
         for number, row in rows:
             failed, first = self.attempts.pop(number, (0, ""))
@@ -191,21 +212,19 @@ class _Dispatcher:
             heapq.heappush(self.suspects, unit)
 
     def _failed(self, chunk: _Chunk, status: str, message: str) -> None:
+        """Count a failed start of every unit of ``chunk``; retry each alone, or record it."""
         logger.warning("units %d..%d: %s (%s)", chunk.start, chunk.stop - 1, status, message)
-        if not chunk.alone:  # whose fault is unknown: each unit runs alone next
-            self._suspect(chunk)
-            return
-        self.failures += 1
-        unit = chunk.start
-        failed, first = self.attempts.get(unit, (0, ""))
-        failed, first = failed + 1, first or status
-        if failed < MAX_ATTEMPTS:
-            self.attempts[unit] = (failed, first)
-            heapq.heappush(self.suspects, unit)
-            return
-        self.attempts.pop(unit, None)
-        row = failed_row(self.config, unit, status, message)
-        self.ready[unit] = row | {"attempts": failed, "first_status": first}
+        for unit in chunk.units:
+            self.failures += 1
+            failed, first = self.attempts.get(unit, (0, ""))
+            failed, first = failed + 1, first or status
+            if failed < MAX_ATTEMPTS:
+                self.attempts[unit] = (failed, first)
+                heapq.heappush(self.suspects, unit)
+                continue
+            self.attempts.pop(unit, None)
+            row = failed_row(self.config, unit, status, message)
+            self.ready[unit] = row | {"attempts": failed, "first_status": first}
 
 
 # --- the folder ----------------------------------------------------------------------------
@@ -301,7 +320,7 @@ def run_sweep(
         write_report(config, out_dir, plots=config.plots if plots is None else plots)
         wall_time_s = time.perf_counter() - start
         provenance.write_meta(out_dir, command_line=command_line, wall_time_s=wall_time_s)
-    return SweepOutcome(out_dir, config.n_units, todo, wall_time_s, failures)
+    return SweepOutcome(out_dir, config.n_units, todo, wall_time_s, failures, *_peak_rss_mb())
 
 
 def _write_config_copy(config: SweepConfig, config_path, out_dir: Path) -> None:

@@ -103,4 +103,10 @@ def command_sweep(args, argv) -> int:
         f"{outcome.n_rows} units ({outcome.n_new_rows} new, {outcome.n_failures} failed "
         f"attempts) in {outcome.wall_time_s:.1f} s; results in {outcome.out_dir}/"
     )
+    if outcome.peak_rss_mb is not None:
+        workers = outcome.peak_worker_rss_mb
+        print(
+            f"peak RSS: {outcome.peak_rss_mb:.0f} MB (this process)"
+            + (f", {workers:.0f} MB (largest worker)" if workers else "")
+        )
     return 0

@@ -1,0 +1,226 @@
+"""The sweep: config validation, stable ids, ordered resumable rows, failures, executors."""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+
+import pandas as pd
+import pytest
+from sweep_faults import register_fault_solvers
+
+from experiments.cli import main
+from experiments.config import ConfigError
+from experiments.sweep import run_sweep
+from experiments.sweep_config import parse_sweep_config
+
+LIMITS = """
+[[limits]]
+name = "v10_a400"
+max_velocity_rad_s = 10.0
+max_acceleration_rad_s2 = 400.0
+segment_time_bounds_s = [0.01, 0.1]
+"""
+PSO = """
+[solvers.improved_pso]
+particles = 8
+iterations = 15
+seeds = 2
+
+[solvers.standard_pso]
+particles = 8
+iterations = 15
+seeds = 1
+"""
+#: Measured, not computed: they differ between otherwise identical runs.
+TIMING = ["wall_time_s"]
+
+
+def sweep_text(tasks=6, sweep_extra="", solvers=PSO, limits=LIMITS, name="t") -> str:
+    return (
+        f'name = "{name}"\nplots = false\n\n[sweep]\ntasks = {tasks}\nseed = 11\n'
+        f"segments = [4, 7]\n{sweep_extra}\n{limits}\n{solvers}"
+    )
+
+
+def rows(folder, drop=TIMING) -> pd.DataFrame:
+    frame = pd.read_csv(folder / "runs.csv", dtype=str, keep_default_na=False)
+    return frame.drop(columns=drop)
+
+
+# --- config ---------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("extra", "limits", "message"),
+    [
+        ("segments = [3, 6]", LIMITS, "sweep.segments[0] must be an integer in [4, 50], got 3"),
+        ("xy_mm = [100.0, -100.0]", LIMITS, "xy_mm must be finite with low <= high"),
+        ("lift_mm = [-10.0, 10.0]", LIMITS, "lift_mm must not contain 0"),
+        (
+            "z_mm = [3000.0, 3100.0]",
+            LIMITS,
+            "no valid task in 2001 draws (rejected: key_points 2001",
+        ),
+        ("", LIMITS.replace("10.0", "0.01", 1), "limits 2001"),
+        ("tasks_typo = 3", LIMITS, "sweep.tasks_typo is not a known key"),
+        ("unit_timeout_s = -1", LIMITS, "sweep.unit_timeout_s must be > 0, got -1"),
+    ],
+)
+def test_bad_sweep_config_exits_2_with_one_line(tmp_path, capsys, extra, limits, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(sweep_text(sweep_extra=extra, limits=limits))
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: ")
+    assert message in err
+    assert not out.exists()
+
+
+def test_zero_tasks_is_an_error():
+    with pytest.raises(
+        ConfigError, match=r"sweep.tasks must be an integer in \[1, 999999\], got 0"
+    ):
+        parse_sweep_config(sweep_text(tasks=0))
+
+
+def test_case_ids_and_tasks_do_not_depend_on_the_number_of_tasks():
+    small, large = parse_sweep_config(sweep_text(tasks=3)), parse_sweep_config(sweep_text(10))
+    assert [small.key(u) for u in range(small.n_units)] == [
+        large.key(u) for u in range(small.n_units)
+    ]
+    for index in range(3):
+        assert (small.task(index, 0).key_points_mm == large.task(index, 0).key_points_mm).all()
+    assert small.key(0) == ("t000000-paper-v10_a400", "improved_pso", 0)
+    assert large.key(large.n_units - 1) == ("t000009-paper-v10_a400", "standard_pso", 0)
+
+
+# --- runs -----------------------------------------------------------------------------------
+
+
+def test_rows_equal_for_one_and_two_workers_and_in_order(tmp_path):
+    config = parse_sweep_config(sweep_text())
+    run_sweep(config, tmp_path / "one", jobs=1, progress=False)
+    run_sweep(config, tmp_path / "two", jobs=2, progress=False)
+    one, two = rows(tmp_path / "one"), rows(tmp_path / "two")
+    pd.testing.assert_frame_equal(one, two)
+    keys = [tuple(r) for r in one[["case", "solver", "seed"]].itertuples(index=False)]
+    assert keys == [tuple(map(str, config.key(u))) for u in range(config.n_units)]
+    assert set(one["status"]) == {"success"}  # every task is feasible at its upper bounds
+
+
+def test_resume_after_a_stop_and_extending_the_sweep_give_the_uninterrupted_rows(tmp_path):
+    full = parse_sweep_config(sweep_text(tasks=6))
+    run_sweep(full, tmp_path / "full", jobs=2, progress=False)
+    part = tmp_path / "part"
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(full, part, jobs=2, progress=False, stop_after_rows=7)
+    assert len(rows(part)) == 7
+    run_sweep(full, part, jobs=2, progress=False, resume=True)
+    pd.testing.assert_frame_equal(rows(part), rows(tmp_path / "full"))
+    grown = tmp_path / "grown"  # 4 tasks, then extended to 6 with --resume
+    run_sweep(parse_sweep_config(sweep_text(tasks=4)), grown, progress=False)
+    run_sweep(full, grown, jobs=2, progress=False, resume=True)
+    pd.testing.assert_frame_equal(rows(grown), rows(tmp_path / "full"))
+
+
+def test_resume_refuses_another_config(tmp_path):
+    run_sweep(parse_sweep_config(sweep_text(tasks=2)), tmp_path, progress=False)
+    other = parse_sweep_config(sweep_text(tasks=2, sweep_extra="z_mm = [720.0, 850.0]"))
+    with pytest.raises(ConfigError, match="differs from the one the sweep"):
+        run_sweep(other, tmp_path, progress=False, resume=True)
+
+
+FAULTS = """
+[solvers.{name}]
+seeds = 3
+{extra}
+"""
+
+
+def test_a_dying_worker_is_recorded_retried_once_and_the_sweep_goes_on(tmp_path):
+    register_fault_solvers()
+    config = parse_sweep_config(sweep_text(tasks=3, solvers=FAULTS.format(name="dies", extra="")))
+    outcome = run_sweep(config, tmp_path, jobs=2, progress=False)
+    frame = pd.read_csv(tmp_path / "runs.csv")
+    dead = frame[frame["seed"] == 1]
+    assert (dead["status"] == "worker_died").all() and (dead["attempts"] == 2).all()
+    assert (dead["first_status"] == "worker_died").all()
+    alive = frame[frame["seed"] != 1]
+    # A unit in flight when a worker died shares its broken pool: one failed start, then
+    # solved on its retry.
+    assert (alive["status"] == "success").all() and alive["attempts"].isin([1, 2]).all()
+    assert outcome.n_failures >= 2 * 3  # two failed starts per dying unit
+
+
+def test_a_unit_dying_once_is_retried_and_solved(tmp_path):
+    register_fault_solvers()
+    extra = f'marker_dir = "{tmp_path}"'
+    solvers = FAULTS.format(name="flaky", extra=extra).replace("seeds = 3", "seeds = 1")
+    text = sweep_text(tasks=1, solvers=solvers)
+    run_sweep(parse_sweep_config(text), tmp_path / "out", jobs=1, progress=False)
+    frame = pd.read_csv(tmp_path / "out" / "runs.csv")
+    assert (frame["status"] == "success").all()
+    assert (frame["attempts"] == 2).all() and (frame["first_status"] == "worker_died").all()
+
+
+def test_a_hanging_unit_times_out_twice_and_is_recorded(tmp_path):
+    register_fault_solvers()
+    text = sweep_text(
+        tasks=1, sweep_extra="unit_timeout_s = 1.5", solvers=FAULTS.format(name="hangs", extra="")
+    )
+    start = time.monotonic()
+    run_sweep(parse_sweep_config(text), tmp_path, jobs=2, progress=False)
+    frame = pd.read_csv(tmp_path / "runs.csv")
+    assert frame.set_index("seed")["status"].to_dict() == {0: "success", 1: "timeout", 2: "success"}
+    assert frame.set_index("seed")["attempts"].to_dict() == {0: 1, 1: 2, 2: 1}
+    assert time.monotonic() - start < 25  # a hung unit does not hold the sweep for 30 s
+
+
+# --- a real process, killed --------------------------------------------------------------
+
+
+def _sweep_process(config, out, *extra):
+    return subprocess.Popen(
+        [sys.executable, "-m", "experiments", "sweep", str(config), "--out", str(out), *extra],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+
+
+@pytest.mark.parametrize("kill_seed", [0, 1])
+def test_killed_sweep_process_resumes_to_the_same_rows(tmp_path, kill_seed):
+    config = tmp_path / "sweep.toml"
+    config.write_text(sweep_text(tasks=8))
+    reference = tmp_path / "reference"
+    assert _sweep_process(config, reference, "--jobs", "2").wait(timeout=120) == 0
+    out = tmp_path / "killed"
+    rng = random.Random(kill_seed)
+    for _ in range(2):  # killed twice, at random moments, then completed
+        process = _sweep_process(config, out, "--jobs", "2", "--resume")
+        time.sleep(rng.uniform(1.0, 3.0))
+        os.killpg(process.pid, signal.SIGKILL)
+        process.wait(timeout=30)
+    assert _sweep_process(config, out, "--jobs", "2", "--resume").wait(timeout=120) == 0
+    pd.testing.assert_frame_equal(rows(out), rows(reference))
+
+
+# --- Dask -----------------------------------------------------------------------------------
+
+
+def test_two_worker_local_cluster_gives_the_local_rows(tmp_path):
+    pytest.importorskip("distributed")
+    text = sweep_text(
+        tasks=3,
+        solvers=PSO + "\n[solvers.ipopt]\nn_random_starts = 0\nmax_rounds = 6\nseeds = 1\n",
+    )
+    config = parse_sweep_config(text)
+    run_sweep(config, tmp_path / "local", jobs=2, progress=False)
+    run_sweep(config, tmp_path / "dask", jobs=2, executor="dask", progress=False)
+    pd.testing.assert_frame_equal(rows(tmp_path / "dask"), rows(tmp_path / "local"))
