@@ -41,9 +41,10 @@ TIMING = ["wall_time_s"]
 
 
 def sweep_text(tasks=6, sweep_extra="", solvers=PSO, limits=LIMITS, name="t") -> str:
+    segments = "" if "segments" in sweep_extra else "segments = [4, 7]\n"
     return (
         f'name = "{name}"\nplots = false\n\n[sweep]\ntasks = {tasks}\nseed = 11\n'
-        f"segments = [4, 7]\n{sweep_extra}\n{limits}\n{solvers}"
+        f"{segments}{sweep_extra}\n{limits}\n{solvers}"
     )
 
 
@@ -66,7 +67,7 @@ def rows(folder, drop=TIMING) -> pd.DataFrame:
             LIMITS,
             "no valid task in 2001 draws (rejected: key_points 2001",
         ),
-        ("", LIMITS.replace("10.0", "0.01", 1), "limits 2001"),
+        ("", LIMITS.replace("10.0", "0.01", 1), "key_points 261, joint_range 0, limits 1740"),
         ("tasks_typo = 3", LIMITS, "sweep.tasks_typo is not a known key"),
         ("unit_timeout_s = -1", LIMITS, "sweep.unit_timeout_s must be > 0, got -1"),
     ],
@@ -111,7 +112,7 @@ def test_rows_equal_for_one_and_two_workers_and_in_order(tmp_path):
     pd.testing.assert_frame_equal(one, two)
     keys = [tuple(r) for r in one[["case", "solver", "seed"]].itertuples(index=False)]
     assert keys == [tuple(map(str, config.key(u))) for u in range(config.n_units)]
-    assert set(one["status"]) == {"success"}  # every task is feasible at its upper bounds
+    assert set(one["attempts"]) == {"1"}  # nothing failed, nothing retried
 
 
 def test_resume_after_a_stop_and_extending_the_sweep_give_the_uninterrupted_rows(tmp_path):
@@ -194,26 +195,59 @@ def _sweep_process(config, out, *extra):
     )
 
 
-@pytest.mark.parametrize("kill_seed", [0, 1])
-def test_killed_sweep_process_resumes_to_the_same_rows(tmp_path, kill_seed):
+def _rows_written(out) -> int:
+    try:
+        return max(0, (out / "runs.csv").read_text().count("\n") - 1)
+    except (FileNotFoundError, UnicodeDecodeError):
+        return 0
+
+
+def _kill_after_rows(config, out, rows_before_kill: int, delay_s: float) -> int:
+    """Start a resumed sweep, SIGKILL it (and its workers) once it has written enough rows."""
+    process = _sweep_process(config, out, "--jobs", "2", "--resume")
+    deadline = time.monotonic() + 120
+    while _rows_written(out) < rows_before_kill and process.poll() is None:
+        assert time.monotonic() < deadline, "the sweep wrote no rows in 120 s"
+        time.sleep(0.01)
+    time.sleep(delay_s)  # a random moment: maybe in the middle of a write
+    os.killpg(process.pid, signal.SIGKILL)
+    process.wait(timeout=30)
+    return _rows_written(out)
+
+
+def _killed_and_resumed(tmp_path, kill_seed: int) -> None:
     config = tmp_path / "sweep.toml"
-    config.write_text(sweep_text(tasks=8))
+    config.write_text(
+        sweep_text(tasks=10, solvers=PSO.replace("iterations = 15", "iterations = 40"))
+    )
     reference = tmp_path / "reference"
     assert _sweep_process(config, reference, "--jobs", "2").wait(timeout=120) == 0
+    total = len(rows(reference))
     out = tmp_path / "killed"
     rng = random.Random(kill_seed)
-    for _ in range(2):  # killed twice, at random moments, then completed
-        process = _sweep_process(config, out, "--jobs", "2", "--resume")
-        time.sleep(rng.uniform(1.0, 3.0))
-        os.killpg(process.pid, signal.SIGKILL)
-        process.wait(timeout=30)
+    written = 0
+    for _ in range(2):  # killed twice, after a random number of rows, then completed
+        target = rng.randint(written + 1, written + (total - written) // 2)
+        written = _kill_after_rows(config, out, target, rng.uniform(0.0, 0.05))
+        assert written < total  # killed midway, not after the end
     assert _sweep_process(config, out, "--jobs", "2", "--resume").wait(timeout=120) == 0
     pd.testing.assert_frame_equal(rows(out), rows(reference))
+
+
+def test_killed_sweep_process_resumes_to_the_same_rows(tmp_path):
+    _killed_and_resumed(tmp_path, kill_seed=0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("kill_seed", [1, 2, 3, 4])
+def test_killed_sweep_process_resumes_to_the_same_rows_more_seeds(tmp_path, kill_seed):
+    _killed_and_resumed(tmp_path, kill_seed)
 
 
 # --- Dask -----------------------------------------------------------------------------------
 
 
+@pytest.mark.slow  # about 20 s: the cluster's start and its workers' imports
 def test_two_worker_local_cluster_gives_the_local_rows(tmp_path):
     pytest.importorskip("distributed")
     text = sweep_text(

@@ -13,7 +13,7 @@ import math
 import numpy as np
 import pytest
 from conftest import dense_abs_max, independent_violation, reference_local_coefficients
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
 from delta_ocp import DeltaGeometry, DeltaOCPError, KinematicLimits
@@ -73,7 +73,9 @@ def test_generator_never_emits_a_task_outside_the_joint_range(geometry, seed, in
     try:
         task = random_gate_task(geometry, ranges, [LIMIT_SET], seed=seed, index=index)
     except DeltaOCPError:  # no valid draw in these ranges for this geometry: nothing emitted
+        event("no task in these ranges")
         return
+    event(f"redrawn: {task.redraws.total > 0}")
     low, high = geometry.joint_limits_rad
     # Key points: the joint angles IK gives close the loop (FK returns the point) and lie in
     # the range; the motion at the upper bounds stays in the range on a dense sample.
@@ -129,6 +131,7 @@ def test_certificate_never_accepts_a_motion_a_dense_sample_shows_violating(seed,
         float(np.max(low - angles)) / (high - low),
         float(np.max(angles - high)) / (high - low),
     )
+    event(f"certified feasible: {certificate.feasible}")
     if certificate.feasible:
         assert sampled_violation <= 1e-9 + 1e-12
     # The exact peaks are never below what a sample sees (so the two agree on violations).
@@ -150,6 +153,7 @@ def test_a_solvers_certified_result_passes_an_independent_check(solver, seed):
     task = random_gate_task(PAPER, TaskRanges(segments=(4, 6)), [LIMIT_SET], seed=seed, index=0)
     problem = task.problem(LIMIT_SET, PAPER)
     result = solve(problem, solver, seed=0, options=SOLVERS[solver])
+    event(f"certified: {result.success}")
     if not result.success:
         return
     lower, upper = problem.time_bounds_s
