@@ -273,6 +273,8 @@ def parse_config(text: str) -> ExperimentConfig:
         data = tomllib.loads(text)
     except (tomllib.TOMLDecodeError, UnicodeError) as exc:
         raise ConfigError(f"config is not valid TOML: {exc}") from exc
+    if isinstance(data, dict) and "sweep" in data:
+        raise ConfigError("this config has a [sweep] table: run it with `delta-ocp sweep`")
     _check_keys("", data, required={"name", "solvers"}, allowed={"plots", "robot"}, either=True)
     name = _name("name", data["name"])
     plots = _bool("plots", data.get("plots", True))

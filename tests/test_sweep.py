@@ -217,9 +217,10 @@ def _kill_after_rows(config, out, rows_before_kill: int, delay_s: float) -> int:
 
 def _killed_and_resumed(tmp_path, kill_seed: int) -> None:
     config = tmp_path / "sweep.toml"
-    config.write_text(
-        sweep_text(tasks=10, solvers=PSO.replace("iterations = 15", "iterations = 40"))
-    )
+    # One unit per chunk (a tiny chunk target) and units of some 50 ms: rows arrive one by
+    # one over a second or two, so a kill after a random row count lands midway.
+    solvers = PSO.replace("iterations = 15", "iterations = 60")
+    config.write_text(sweep_text(tasks=16, sweep_extra="chunk_target_s = 1e-6", solvers=solvers))
     reference = tmp_path / "reference"
     assert _sweep_process(config, reference, "--jobs", "2").wait(timeout=120) == 0
     total = len(rows(reference))
@@ -258,3 +259,47 @@ def test_two_worker_local_cluster_gives_the_local_rows(tmp_path):
     run_sweep(config, tmp_path / "local", jobs=2, progress=False)
     run_sweep(config, tmp_path / "dask", jobs=2, executor="dask", progress=False)
     pd.testing.assert_frame_equal(rows(tmp_path / "dask"), rows(tmp_path / "local"))
+
+
+# --- the generator ---------------------------------------------------------------------------
+
+
+def _paper_task(**kwargs):
+    from delta_ocp import KinematicLimits
+    from delta_ocp.robot.geometry import PAPER_GEOMETRY
+    from delta_ocp.tasks.random_tasks import LimitSet, TaskRanges, random_gate_task
+
+    limit_set = LimitSet(KinematicLimits(10.0, 400.0), (0.01, 0.1))
+    ranges = TaskRanges(**kwargs.pop("ranges", {}))
+    return lambda **more: random_gate_task(PAPER_GEOMETRY, ranges, [limit_set], **(kwargs | more))
+
+
+def test_redraw_counts_are_exact():
+    # Half the xy box is beyond reach at this height: many draws are rejected.
+    draw = _paper_task(ranges={"xy_mm": (-900.0, 900.0)}, seed=3, index=4)
+    task = draw()
+    assert task.redraws.key_points > 0
+    again = draw(max_redraws=task.redraws.total)  # just enough: the same task
+    assert (again.key_points_mm == task.key_points_mm).all()
+    with pytest.raises(ValueError, match="no valid task"):
+        draw(max_redraws=task.redraws.total - 1)
+
+
+def test_via_points_lie_on_the_gate_legs():
+    import numpy as np
+
+    task = _paper_task(ranges={"segments": (16, 16)}, seed=1, index=2)()
+    points = task.key_points_mm
+    assert task.n_segments == 16 and len(points) == 17
+    steps = np.diff(points, axis=0)
+    directions = steps / np.linalg.norm(steps, axis=1, keepdims=True)
+    turns = np.linalg.norm(np.cross(directions[:-1], directions[1:]), axis=1) > 1e-9
+    assert turns.sum() <= 3  # a gate has 4 legs: at most 3 corners between straight runs
+    assert np.all(np.einsum("ij,ij->i", directions[:-1], directions[1:])[~turns] > 0)  # no reversal
+    np.testing.assert_allclose(directions[0], [0.0, 0.0, 1.0], atol=1e-12)  # a vertical lift
+    np.testing.assert_allclose(directions[-1], [0.0, 0.0, -1.0], atol=1e-12)
+
+
+def test_run_names_the_sweep_command_for_a_sweep_config(capsys):
+    assert main(["run", "sweep"]) == 2
+    assert "run it with `delta-ocp sweep`" in capsys.readouterr().err
