@@ -7,6 +7,7 @@ from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 from .profiles import TAUS, performance_profile
 
@@ -49,11 +50,24 @@ def _wall_ecdf_figure(config, runs, path: Path) -> None:
     _save(fig, path)
 
 
-def _by_segments_figure(config, by_segments, column: str, ylabel: str, title: str, path: Path):
+def _by_segments_figure(
+    config, by_segments, column: str, ylabel: str, title: str, path: Path, *, ylim=None
+):
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    for solver in config.solvers:
+    markers = "osD^vx+*"
+    for index, solver in enumerate(config.solvers):
         part = by_segments[by_segments["solver"] == solver.name]
-        ax.plot(part["n_segments"], part[column], marker="o", ms=3, label=solver.label)
+        ax.plot(  # distinct markers and widths: coinciding curves stay visible
+            part["n_segments"],
+            part[column],
+            marker=markers[index % len(markers)],
+            ms=7 - index,
+            lw=2.5 - 0.4 * index,
+            label=solver.label,
+        )
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    if ylim is not None:
+        ax.set_ylim(*ylim)
     ax.set_xlabel("number of segments")
     ax.set_ylabel(ylabel)
     ax.set_title(title)
@@ -91,5 +105,6 @@ def write_sweep_plots(config, runs, by_segments, folder: Path) -> list[Path]:
         "certified-feasible rate",
         "Certified-feasible rate against the number of segments",
         paths[3],
+        ylim=(0.0, 1.05),
     )
     return paths
