@@ -100,15 +100,25 @@ def test_fk_ik_round_trip_on_random_valid_geometries(geometry, angles_deg):
         point = forward_kinematics(angles, geometry)
     except DeltaOCPError:  # the three spheres do not meet: no pose to round-trip
         assume(False)
-    back = inverse_kinematics(point, geometry, check_limits=False)
-    np.testing.assert_allclose(back, angles, atol=1e-8)
+    # Each arm has two joint angles reaching the point (the two roots of its half-angle
+    # equation); IK's branch +1 gives the paper's. On a random geometry a pose may put an arm
+    # on the other root (e.g. R 298, r 20, L1 273, L2 600 mm at (0, -28, -35) deg, arm 3),
+    # so the drawn angle must be one of the two roots, and IK's pose must close the loop.
+    ik = inverse_kinematics(point, geometry, check_limits=False)
+    other = inverse_kinematics(point, geometry, check_limits=False, branch=-1, assembly=None)
+    on_a_root = np.isclose(ik, angles, atol=1e-8) | np.isclose(other, angles, atol=1e-8)
+    assert np.all(on_a_root)
+    event(f"an arm on the other root: {not np.allclose(ik, angles, atol=1e-8)}")
+    np.testing.assert_allclose(forward_kinematics(ik, geometry), point, atol=1e-6)
     # Independent of both: every rod has its length L2 between elbow and wrist.
-    for arm, phi in enumerate(geometry.arm_angles_rad):
-        radial = np.array([math.cos(phi), math.sin(phi), 0.0])
-        elbow = (geometry.base_radius_mm + geometry.upper_arm_mm * math.cos(angles[arm])) * radial
-        elbow[2] = geometry.upper_arm_mm * math.sin(angles[arm])
-        wrist = point + geometry.effector_radius_mm * radial
-        assert np.linalg.norm(wrist - elbow) == pytest.approx(geometry.lower_arm_mm, abs=1e-7)
+    for pose in (angles, ik):
+        for arm, phi in enumerate(geometry.arm_angles_rad):
+            radial = np.array([math.cos(phi), math.sin(phi), 0.0])
+            reach = geometry.base_radius_mm + geometry.upper_arm_mm * math.cos(pose[arm])
+            elbow = reach * radial
+            elbow[2] = geometry.upper_arm_mm * math.sin(pose[arm])
+            wrist = point + geometry.effector_radius_mm * radial
+            assert np.linalg.norm(wrist - elbow) == pytest.approx(geometry.lower_arm_mm, abs=1e-7)
 
 
 @settings(deadline=None, max_examples=60)
