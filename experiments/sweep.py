@@ -144,6 +144,7 @@ class _Dispatcher:
         deadline = time.monotonic() + self.config.unit_timeout_s * (stop - start)
         future = self.executor.submit(run_chunk, self.config.source_text, start, stop)
         self.in_flight[future] = _Chunk(start, stop, deadline, alone)
+        logger.debug("sent units %d..%d%s", start, stop - 1, " (alone)" if alone else "")
 
     def _fill(self) -> None:
         if self.suspects:  # alone: nothing else in flight

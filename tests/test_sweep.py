@@ -303,3 +303,35 @@ def test_via_points_lie_on_the_gate_legs():
 def test_run_names_the_sweep_command_for_a_sweep_config(capsys):
     assert main(["run", "sweep"]) == 2
     assert "run it with `delta-ocp sweep`" in capsys.readouterr().err
+
+
+# --- the report --------------------------------------------------------------------------------
+
+
+def test_performance_profile_and_gaps_by_hand(tmp_path):
+    import numpy as np
+
+    from experiments.profiles import load_runs, performance_profile
+
+    # Two cases; on "a" the best certified time is 2.0 (solver y's 1.0 is not certified).
+    header = "case,solver,seed,task,geometry,n_segments,total_time_s,feasible,status,wall_time_s,"
+    header += "attempts,redraws_key_points,redraws_joint_range,redraws_limits\n"
+    lines = [
+        "a,x,0,0,g,4,2.0,true,success,0.1,1,0,0,0",
+        "a,y,0,0,g,4,1.0,false,not_certified,0.1,1,0,0,0",
+        "a,z,0,0,g,4,2.1,true,success,0.1,1,0,0,0",
+        "b,x,0,1,g,5,3.3,true,success,0.1,1,0,0,0",
+        "b,y,0,1,g,5,3.0,true,success,0.1,1,0,0,0",
+        "b,z,0,1,g,5,,false,timeout,,2,0,0,0",
+    ]
+    (tmp_path / "runs.csv").write_text(header + "\n".join(lines) + "\n")
+    runs = load_runs(tmp_path).set_index(["case", "solver"])
+    assert runs.loc[("a", "z"), "gap"] == pytest.approx(0.05)
+    assert runs.loc[("b", "x"), "gap"] == pytest.approx(0.1)
+    assert runs.loc[("a", "y"), "ratio"] == np.inf and runs.loc[("b", "z"), "ratio"] == np.inf
+    taus = np.array([1.0, 1.04, 1.05, 1.1])
+    # solver x: ratios 1.0 and 1.1 -> 1/2 up to tau < 1.1, all at 1.1
+    np.testing.assert_allclose(performance_profile([1.0, 1.1], taus), [0.5, 0.5, 0.5, 1.0])
+    # a failure never counts: z's profile stays at 1/2
+    z = runs.xs("z", level="solver")["ratio"].to_numpy()
+    np.testing.assert_allclose(performance_profile(z, taus), [0.0, 0.0, 0.5, 0.5])
