@@ -335,3 +335,25 @@ def test_performance_profile_and_gaps_by_hand(tmp_path):
     # a failure never counts: z's profile stays at 1/2
     z = runs.xs("z", level="solver")["ratio"].to_numpy()
     np.testing.assert_allclose(performance_profile(z, taus), [0.0, 0.0, 0.5, 0.5])
+
+
+def test_resume_drops_a_torn_last_line_and_refuses_a_foreign_row(tmp_path, capsys):
+    text = sweep_text(tasks=3)
+    full = tmp_path / "full"
+    run_sweep(parse_sweep_config(text), full, progress=False)
+    lines = (full / "runs.csv").read_text().splitlines(keepends=True)
+    torn = tmp_path / "torn"
+    torn.mkdir()
+    (torn / "config.toml").write_text(text)
+    (torn / "runs.csv").write_text("".join(lines[:5]) + lines[5][:40])  # killed mid-write
+    run_sweep(parse_sweep_config(text), torn, progress=False, resume=True)
+    pd.testing.assert_frame_equal(rows(torn), rows(full))
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "config.toml").write_text(text)
+    (foreign / "runs.csv").write_text(lines[0] + lines[2])  # unit 1's row where unit 0's belongs
+    config = tmp_path / "sweep.toml"
+    config.write_text(text)
+    assert main(["sweep", str(config), "--out", str(foreign), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is not unit 0 of this sweep" in err
