@@ -4,7 +4,8 @@ Structure (after PySwarms, without global state): an immutable swarm record
 (:class:`SwarmState`), pure operators (:mod:`pso.operators`), coefficient schedules
 (:mod:`pso.schedules`), constraint handling (:mod:`pso.constraints`) and one thin loop
 (:func:`minimize`) shared by the improved PSO of Liu et al. (2020) and the standard
-constriction PSO.
+constriction PSO; :func:`minimize_seeds` runs several seeds of it in lockstep, one
+objective call per iteration for all of them.
 
 Example
 -------
@@ -18,6 +19,7 @@ import logging
 
 from pso.bounds import BoundHandling, Box
 from pso.constraints import ConstraintHandling, ConstraintRule, Evaluation, Objective, evaluate
+from pso.lockstep import LockstepCallback, minimize_seeds
 from pso.operators import (
     Move,
     compute_position,
@@ -55,6 +57,7 @@ __all__ = [
     "ConstraintRule",
     "Evaluation",
     "ImprovedSchedule",
+    "LockstepCallback",
     "Move",
     "Objective",
     "PSOOptions",
@@ -69,6 +72,7 @@ __all__ = [
     "init_swarm",
     "linear_inertia",
     "minimize",
+    "minimize_seeds",
     "sample_positions",
     "sample_velocities",
     "sine_squared_cognitive",

@@ -220,14 +220,15 @@ class ConstraintRule:
 
     def argbest(self, fitness: ArrayLike, violation: ArrayLike) -> int:
         """Index of the best of ``B`` pairs; the lowest index wins ties."""
-        if self.constraint_handling == "death_penalty":
-            handled = self.handled_fitness(fitness, violation)
-            i = int(handled.argmin())  # the first minimum, i.e. the lowest index on ties
-            # argmin would pick a NaN; leave that case to lexsort, which sorts NaN last.
-            if not np.isnan(handled[i]):
-                return i
-        # lexsort sorts by the last key first and is stable, hence the lowest index on ties.
-        order = np.lexsort(
-            (self.handled_fitness(fitness, violation), self.rank_violation(violation))
-        )
-        return int(order[0])
+        f = np.asarray(fitness, dtype=np.float64)
+        return int(self.argbest_rows(f[None], np.asarray(violation, dtype=np.float64)[None])[0])
+
+    def argbest_rows(self, fitness: ArrayLike, violation: ArrayLike) -> NDArray[np.intp]:
+        """Index of the best pair in each row of ``(S, B)`` arrays, shape (S,); lowest on ties."""
+        handled = self.handled_fitness(fitness, violation)
+        if self.constraint_handling == "death_penalty" and not np.isnan(handled).any():
+            return handled.argmin(axis=-1)  # the first minimum, i.e. the lowest index on ties
+        # lexsort sorts by the last key first and is stable, hence the lowest index on ties;
+        # unlike argmin it sorts a NaN last.
+        order = np.lexsort((handled, self.rank_violation(violation)), axis=-1)
+        return order[..., 0]

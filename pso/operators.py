@@ -111,12 +111,39 @@ def compute_velocity(
     -------
     ndarray, shape (B, d)
     """
-    x = state.position
     # One (2, B, d) draw is the same stream as two consecutive (B, d) draws, r1 first.
-    r1, r2 = rng.random((2, *x.shape))
-    v = coefficients.w * state.velocity
-    v += coefficients.c1 * r1 * (state.best_position - x)
-    v += coefficients.c2 * r2 * (state.global_best_position - x)
+    r1, r2 = rng.random((2, *state.position.shape))
+    return velocity_update(
+        state.position,
+        state.velocity,
+        state.best_position,
+        state.global_best_position,
+        r1,
+        r2,
+        coefficients,
+        v_max,
+    )
+
+
+def velocity_update(
+    position: FloatArray,
+    velocity: FloatArray,
+    best_position: FloatArray,
+    global_best_position: FloatArray,
+    r1: FloatArray,
+    r2: FloatArray,
+    coefficients: Coefficients,
+    v_max: FloatArray,
+) -> FloatArray:
+    """Eq. (17) and the clamp on given variates: the arithmetic of :func:`compute_velocity`.
+
+    Elementwise, so any stack of swarms (..., B, d) with the global bests broadcast as
+    (..., 1, d) gets, swarm by swarm, the very bits of a single-swarm update
+    (:func:`pso.minimize_seeds` relies on it).
+    """
+    v = coefficients.w * velocity
+    v += coefficients.c1 * r1 * (best_position - position)
+    v += coefficients.c2 * r2 * (global_best_position - position)
     # minimum/maximum: same values as np.clip for finite input, at a fraction of its cost.
     return np.minimum(np.maximum(v, -v_max, out=v), v_max, out=v)
 

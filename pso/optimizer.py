@@ -271,7 +271,7 @@ def minimize(
 
     start = time.perf_counter()
     rng = np.random.default_rng(seed)
-    with np.errstate(over="ignore"):  # an overflowing width is reported by _check_no_overflow
+    with np.errstate(over="ignore"):  # an overflowing width is reported by check_no_overflow
         v_max = velocity_limit(box, options.velocity_clamp_fraction)
     logger.debug(
         "PSO start: variant=%s, d=%d, B=%d, N=%d, seed=%d",
@@ -285,14 +285,14 @@ def minimize(
     # Everything that does not change between iterations is computed and checked once here;
     # the loop then builds its states without re-validating them (see SwarmState._evolve).
     coefficients = coefficient_sequence(schedule, n_iterations)
-    _check_no_overflow(box, v_max, options.step_size, coefficients)
+    check_no_overflow(box, v_max, options.step_size, coefficients)
 
     position = sample_positions(rng, box, n_particles)
     velocity = sample_velocities(rng, v_max, n_particles)
     evaluation = evaluate(objective, position)
     state = init_swarm(position, velocity, evaluation, rule)
     feasible = rule.feasible(evaluation.violation)
-    warned = _warn_if_penalty_too_small(rule, evaluation.fitness, feasible, False)
+    warned = warn_if_penalty_too_small(rule, evaluation.fitness, feasible, False)
 
     # Raw global-best values and feasible counts per instant; converted once after the loop.
     best_fitness = [state.global_best_fitness]
@@ -310,7 +310,7 @@ def minimize(
             bound_handling=options.bound_handling,
         )
         evaluation = evaluate(objective, move.position)
-        # Valid by construction: the move is finite and inside the box (_check_no_overflow)
+        # Valid by construction: the move is finite and inside the box (check_no_overflow)
         # and evaluate() returns fresh, sanitised (B,) arrays.
         state = state._evolve(
             position=move.position,
@@ -321,7 +321,7 @@ def minimize(
         state = update_global_best(update_personal_best(state, rule), rule)
         nit = n + 1
         feasible = rule.feasible(evaluation.violation)
-        warned = _warn_if_penalty_too_small(rule, evaluation.fitness, feasible, warned)
+        warned = warn_if_penalty_too_small(rule, evaluation.fitness, feasible, warned)
         best_fitness.append(state.global_best_fitness)
         best_violation.append(state.global_best_violation)
         feasible_count.append(int(np.count_nonzero(feasible)))
@@ -332,26 +332,15 @@ def minimize(
     history_best_violation = np.asarray(best_violation)
     history_best_fitness = rule.handled_fitness(np.asarray(best_fitness), history_best_violation)
     success = bool(rule.feasible(state.global_best_violation))
-    reason = (
-        f"stopped by callback at iteration {nit}"
-        if stopped
-        else ("maximum number of iterations reached")
-    )
-    found = (
-        "feasible best found"
-        if success
-        else f"no feasible point found (best violation {state.global_best_violation:.3g})"
-    )
+    message = outcome_message(nit, stopped, success, state.global_best_violation)
     wall_time_s = time.perf_counter() - start
-    logger.debug(
-        "PSO end: %s; %s; fun=%.6g; %.3f s", reason, found, state.global_best_fitness, wall_time_s
-    )
+    logger.debug("PSO end: %s; fun=%.6g; %.3f s", message, state.global_best_fitness, wall_time_s)
     return PSOResult(
         x=state.global_best_position.copy(),
         fun=state.global_best_fitness,
         violation=state.global_best_violation,
         success=success,
-        message=f"{reason}; {found}",
+        message=message,
         nit=nit,
         nfev=n_particles * (nit + 1),
         seed=seed,
@@ -364,7 +353,22 @@ def minimize(
     )
 
 
-def _check_no_overflow(
+def outcome_message(nit: int, stopped: bool, success: bool, best_violation: float) -> str:
+    """``PSOResult.message``: why the run stopped and whether a feasible point was found."""
+    reason = (
+        f"stopped by callback at iteration {nit}"
+        if stopped
+        else "maximum number of iterations reached"
+    )
+    found = (
+        "feasible best found"
+        if success
+        else f"no feasible point found (best violation {best_violation:.3g})"
+    )
+    return f"{reason}; {found}"
+
+
+def check_no_overflow(
     box: Box, v_max: FloatArray, step_size: float, coefficients: list[Coefficients]
 ) -> None:
     """Raise if a velocity or position update could overflow float64 in this box.
@@ -386,7 +390,7 @@ def _check_no_overflow(
         )
 
 
-def _warn_if_penalty_too_small(
+def warn_if_penalty_too_small(
     rule: ConstraintRule, fitness: FloatArray, feasible: NDArray[np.bool_], already_warned: bool
 ) -> bool:
     """Log once if a feasible value reaches the death-penalty level (ranking breaks)."""
