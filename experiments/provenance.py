@@ -57,9 +57,12 @@ def _common_dir(git_dir: Path) -> Path:
 
 
 def metadata_record(
-    *, command_line: list[str] | None = None, wall_time_s: float | None = None
+    *,
+    command_line: list[str] | None = None,
+    wall_time_s: float | None = None,
+    phases_s: dict[str, float] | None = None,
 ) -> dict:
-    """Return the provenance record written to meta.json."""
+    """Return the provenance record written to meta.json (``phases_s``: wall time by step)."""
     versions = {}
     for package in PACKAGES:
         try:
@@ -77,6 +80,7 @@ def metadata_record(
         "processor": platform.processor() or None,
         "cpu_count": _cpu_count(),
         "wall_time_s": wall_time_s,
+        "phases_s": phases_s,
     }
 
 

@@ -2,7 +2,10 @@
 
 The numbers of a run depend only on (case, solver, seed): every run seeds its
 own generator, so the rows are identical for any ``jobs`` and any order of
-completion; :class:`~experiments.store.RunStore` sorts them at the end.
+completion; :class:`~experiments.store.RunStore` sorts them at the end. The seeds
+of a swarm solver on one case are one work item (:class:`RunBatch`), solved in one
+joint run (``delta_ocp.solvers.registry.solve_seeds``) whose rows equal the
+one-by-one rows; each row's ``wall_time_s`` is its share of the joint run.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from delta_ocp.problem import SegmentTimeProblem
-from delta_ocp.solvers.registry import solve
+from delta_ocp.solvers.registry import solve, solve_seeds
 
 from . import provenance
 from .config import ConfigError, ExperimentConfig, SolverConfig
@@ -34,14 +37,17 @@ from .workers import completed, effective_jobs, worker_pool
 __all__ = [
     "FinishedRun",
     "OutputWriteError",
+    "RunBatch",
     "RunInterrupted",
     "RunOutcome",
     "RunSpec",
     "RunTerminated",
     "WorkerDied",
     "check_output_folder",
+    "execute_batch",
     "execute_run",
     "folder_lock",
+    "plan_batches",
     "plan_runs",
     "run_experiment",
     "sigterm_as_interrupt",
@@ -76,6 +82,13 @@ class RunSpec:
 
 
 @dataclass(frozen=True)
+class RunBatch:
+    """Runs solved as one work item: a swarm solver's seeds on one case, else one run."""
+
+    specs: tuple[RunSpec, ...]
+
+
+@dataclass(frozen=True)
 class FinishedRun:
     """What a worker sends back: the row and the convergence history."""
 
@@ -96,6 +109,8 @@ class RunOutcome:
     n_rows: int
     n_new_rows: int
     wall_time_s: float
+    #: Wall time of each step of the run (prepare, runs, store, plots, tables), s.
+    phases_s: dict[str, float] = field(default_factory=dict)
 
 
 def runnable_solvers(config: ExperimentConfig) -> list[SolverConfig]:
@@ -125,6 +140,26 @@ def plan_runs(config: ExperimentConfig) -> list[RunSpec]:
     return specs
 
 
+def plan_batches(specs: list[RunSpec]) -> list[RunBatch]:
+    """Group the runs of each (case, solver label) whose solver runs seeds jointly.
+
+    Batches keep the order of their first run; other solvers' runs stay one per batch
+    (finer work items balance the workers better and lose less to an interrupt).
+    """
+    batches: list[RunBatch | tuple[str, str]] = []
+    joint: dict[tuple[str, str], list[RunSpec]] = {}
+    for spec in specs:
+        if spec.solver.spec.solve_seeds is None:
+            batches.append(RunBatch((spec,)))
+            continue
+        group = (spec.case, spec.solver.name)
+        if group not in joint:
+            joint[group] = []
+            batches.append(group)
+        joint[group].append(spec)
+    return [b if isinstance(b, RunBatch) else RunBatch(tuple(joint[b])) for b in batches]
+
+
 def stable_sort_key(config: ExperimentConfig):
     """Return key -> (case index, solver index, seed): the final order of runs.csv."""
     cases = {case.id: i for i, case in enumerate(config.cases)}
@@ -146,16 +181,42 @@ def motion_history(result) -> dict:
     }
 
 
+def _finished(spec: RunSpec, result) -> FinishedRun:
+    case, label, seed = spec.key
+    history = dict(result.history) | motion_history(result)
+    return FinishedRun(RunRecord.from_result(case, label, seed, result), history)
+
+
+def _failed(spec: RunSpec, exc: Exception) -> FinishedRun:
+    case, label, seed = spec.key
+    logger.warning("%s seed %d on %s failed: %s", label, seed, case, exc)
+    return FinishedRun(RunRecord.failure(case, label, seed, exc), {})
+
+
 def execute_run(spec: RunSpec) -> FinishedRun:
     """Solve one run and return its certified row and history. Never raises for a solver."""
-    case, label, seed = spec.key
     try:
-        result = solve(spec.problem, spec.solver.solver, seed=seed, options=spec.solver.options)
-        history = dict(result.history) | motion_history(result)
-        return FinishedRun(RunRecord.from_result(case, label, seed, result), history)
+        result = solve(
+            spec.problem, spec.solver.solver, seed=spec.seed, options=spec.solver.options
+        )
+        return _finished(spec, result)
     except Exception as exc:  # one failed solve is a row, not a crashed experiment
-        logger.warning("%s seed %d on %s failed: %s", label, seed, case, exc)
-        return FinishedRun(RunRecord.failure(case, label, seed, exc), {})
+        return _failed(spec, exc)
+
+
+def execute_batch(batch: RunBatch) -> list[FinishedRun]:
+    """Solve a batch (several seeds jointly) and return its rows in order. Never raises."""
+    if len(batch.specs) == 1:
+        return [execute_run(batch.specs[0])]
+    first = batch.specs[0]
+    seeds = [spec.seed for spec in batch.specs]
+    try:
+        results = solve_seeds(
+            first.problem, first.solver.solver, seeds, options=first.solver.options
+        )
+        return [_finished(spec, result) for spec, result in zip(batch.specs, results, strict=True)]
+    except Exception as exc:  # a failed joint solve fails its rows, not the experiment
+        return [_failed(spec, exc) for spec in batch.specs]
 
 
 def _progress(total: int, enabled: bool, file=None):
@@ -352,6 +413,7 @@ def run_experiment(
         If a worker process ends abruptly (e.g. out of memory); the rows are kept.
     """
     start = time.perf_counter()
+    phases = _Phases()
     out_dir = Path(out_dir)
     if jobs < 1:
         raise ConfigError(f"jobs must be >= 1, got {jobs}")
@@ -377,19 +439,37 @@ def run_experiment(
                 raise ConfigError(f"--resume: {exc}") from None
             _write_config_copy(config, config_path, out_dir)
             todo = [spec for spec in specs if spec.key not in store.done]
+            phases.lap("prepare")
             try:
                 written = _execute_runs(todo, store, jobs, progress, stop_after_rows)
-                _write_outputs(config, out_dir, store, jobs, plots)
+                phases.lap("runs")
+                _write_outputs(config, out_dir, store, jobs, plots, phases)
             except BrokenProcessPool as exc:
                 raise WorkerDied(
                     f"a worker process died abruptly ({exc}); the {len(store.rows)} rows "
                     "finished so far are kept, rerun with --resume"
                 ) from exc
             wall_time_s = time.perf_counter() - start
-            provenance.write_meta(out_dir, command_line=command_line, wall_time_s=wall_time_s)
+            provenance.write_meta(
+                out_dir, command_line=command_line, wall_time_s=wall_time_s, phases_s=phases.s
+            )
         except OSError as exc:
             raise _write_error(exc, out_dir, store) from exc
-    return RunOutcome(out_dir, len(store.rows), written, wall_time_s)
+    logger.info("wall time by step: %s", ", ".join(f"{k} {v:.2f} s" for k, v in phases.s.items()))
+    return RunOutcome(out_dir, len(store.rows), written, wall_time_s, phases.s)
+
+
+class _Phases:
+    """Wall time of consecutive steps: ``lap(name)`` closes the step that just ended."""
+
+    def __init__(self) -> None:
+        self.s: dict[str, float] = {}
+        self._last = time.perf_counter()
+
+    def lap(self, name: str) -> None:
+        now = time.perf_counter()
+        self.s[name] = now - self._last
+        self._last = now
 
 
 def _write_config_copy(config: ExperimentConfig, config_path, out_dir: Path) -> None:
@@ -415,19 +495,20 @@ def _execute_runs(
     # The pool starts before the bar so that no bar thread exists when the workers fork.
     with store, worker_pool(n_jobs) as pool, _progress(len(todo), progress) as bar:
         with _logging_beside(bar):
-            for finished in completed(pool, execute_run, todo):
-                key, row = finished.key, finished.record.row()
-                store.append(key, row, finished.history)
-                written += 1
-                bar.update(1)
-                logger.debug(
-                    "finished %s: total %.6g s, %s",
-                    key,
-                    row.get("total_time_s", math.nan),
-                    row["status"],
-                )
-                if stop_after_rows is not None and stop_after_rows <= written < len(todo):
-                    raise RunInterrupted(f"stopped after {written} rows (stop_after_rows hook)")
+            for batch in completed(pool, execute_batch, plan_batches(todo)):
+                for finished in batch:
+                    key, row = finished.key, finished.record.row()
+                    store.append(key, row, finished.history)
+                    written += 1
+                    bar.update(1)
+                    logger.debug(
+                        "finished %s: total %.6g s, %s",
+                        key,
+                        row.get("total_time_s", math.nan),
+                        row["status"],
+                    )
+                    if stop_after_rows is not None and stop_after_rows <= written < len(todo):
+                        raise RunInterrupted(f"stopped after {written} rows (stop_after_rows hook)")
     return written
 
 
@@ -440,12 +521,15 @@ def _logging_beside(bar):
     return logging_redirect_tqdm(tqdm_class=type(bar))
 
 
-def _write_outputs(config, out_dir: Path, store: RunStore, jobs: int, plots) -> None:
+def _write_outputs(config, out_dir: Path, store: RunStore, jobs: int, plots, phases) -> None:
     # Imported here: matplotlib and pandas cost a second that `ik`/`check` need not pay.
     from . import plots as plotting
     from . import tables
 
     store.finalize()
+    phases.lap("store")
     if config.plots if plots is None else plots:
         plotting.write_plots(config, out_dir, jobs=jobs)
+        phases.lap("plots")
     tables.write_tables(config, out_dir)  # after the plots: report.md links the figures
+    phases.lap("tables")

@@ -153,13 +153,13 @@ def test_pool_initializer_ties_the_worker_to_its_parent(monkeypatch):
     assert exits == [1]
 
 
-def _worker_dies_on_seed_one(spec):
-    """execute_run, except that the worker given seed 1 dies as if out of memory."""
-    from experiments.runner import execute_run
+def _worker_dies_on_seed_one(batch):
+    """execute_batch, except that the worker given seed 1 dies as if out of memory."""
+    from experiments.runner import execute_batch
 
-    if spec.seed == 1:
+    if any(spec.seed == 1 for spec in batch.specs):
         os._exit(137)
-    return execute_run(spec)
+    return execute_batch(batch)
 
 
 def test_a_dying_worker_is_one_line_and_keeps_the_rows(tmp_path, monkeypatch, capsys):
@@ -167,7 +167,7 @@ def test_a_dying_worker_is_one_line_and_keeps_the_rows(tmp_path, monkeypatch, ca
 
     config = tiny_config(tmp_path)
     out = tmp_path / "out"
-    monkeypatch.setattr(runner, "execute_run", _worker_dies_on_seed_one)
+    monkeypatch.setattr(runner, "execute_batch", _worker_dies_on_seed_one)
     assert main(["run", str(config), "--out", str(out), "--jobs", "2"]) == 1
     line = _one_error_line(capsys.readouterr().err)
     assert "worker process died" in line and "--resume" in line

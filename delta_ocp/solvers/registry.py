@@ -33,6 +33,7 @@ __all__ = [
     "register",
     "registered_names",
     "solve",
+    "solve_seeds",
     "solver_spec",
 ]
 
@@ -70,6 +71,8 @@ class SolverSpec:
     extra : str or None, the pip extra installing them (``pip install "delta-ocp[extra]"``)
     aliases : dict, config spellings of option names (e.g. ``particles`` -> ``n_particles``)
     convergence_key : str or None, the history key holding best-so-far per iteration
+    solve_seeds : callable ``(problem, options, seeds) -> list[RawSolution]`` or None, a
+        joint run of several seeds whose answers equal ``solve``'s seed by seed (the swarms)
     """
 
     name: str
@@ -80,6 +83,7 @@ class SolverSpec:
     extra: str | None = None
     aliases: dict[str, str] = field(default_factory=dict)
     convergence_key: str | None = None
+    solve_seeds: Callable[[SegmentTimeProblem, object, list[int]], list[RawSolution]] | None = None
 
     def options(self, values=None):
         """Return validated options from a mapping, an ``options_type`` or None."""
@@ -149,6 +153,36 @@ def solve(
         raw = RawSolution.failure(f"{type(exc).__name__}: {exc}")
     wall_time_s = time.perf_counter() - start
     return certified_result(problem, raw, solver=spec.name, seed=seed, wall_time_s=wall_time_s)
+
+
+def solve_seeds(
+    problem: SegmentTimeProblem, solver: str, seeds, *, options=None
+) -> list[OptimizationResult]:
+    """Return ``[solve(problem, solver, seed=s, options=options) for s in seeds]``.
+
+    A solver with a joint path (``SolverSpec.solve_seeds``: the swarms) runs every seed
+    at once; its results equal the one-by-one ones in everything but ``wall_time_s``,
+    which is each seed's share of the joint run (its wall time / the number of seeds).
+    Other solvers run seed by seed.
+    """
+    spec = solver_spec(solver)
+    seeds = list(seeds)
+    if spec.solve_seeds is None:
+        return [solve(problem, solver, seed=seed, options=options) for seed in seeds]
+    missing = spec.missing_dependency()
+    if missing:
+        raise SolverUnavailableError(missing)
+    validated = spec.options(options)
+    start = time.perf_counter()
+    try:
+        raws = spec.solve_seeds(problem, validated, seeds)
+    except (ArithmeticError, RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
+        raws = [RawSolution.failure(f"{type(exc).__name__}: {exc}")] * len(seeds)
+    share_s = (time.perf_counter() - start) / max(len(seeds), 1)
+    return [
+        certified_result(problem, raw, solver=spec.name, seed=seed, wall_time_s=share_s)
+        for raw, seed in zip(raws, seeds, strict=True)
+    ]
 
 
 def _total_time(raw: RawSolution, certificate) -> float:

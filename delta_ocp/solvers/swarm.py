@@ -3,6 +3,11 @@
 The swarm minimises the total time with the exact checker's violation as its
 constraint (joint range included), so a particle is feasible exactly when the
 checker says so; the reported verdict is the registry's certificate.
+
+Several seeds run as one swarm of swarms (:func:`solve_swarm_seeds`,
+``pso.minimize_seeds``): ``problem.evaluate`` is row-wise, so each seed's run is its
+one-by-one run bit for bit, and one evaluation of S x 20 time vectors costs far less
+per vector than S evaluations of 20.
 """
 
 from __future__ import annotations
@@ -18,10 +23,21 @@ from ..problem import SegmentTimeProblem
 from ..result import OptimizationResult, RawSolution
 from .registry import SolverSpec
 
-__all__ = ["PSO_ALIASES", "solve_pso", "solve_swarm", "swarm_objective", "swarm_spec"]
+__all__ = [
+    "MAX_JOINT_ROWS",
+    "PSO_ALIASES",
+    "solve_pso",
+    "solve_swarm",
+    "solve_swarm_seeds",
+    "swarm_objective",
+    "swarm_spec",
+]
 
 #: Config spellings of PSOOptions fields.
 PSO_ALIASES = {"particles": "n_particles", "iterations": "n_iterations"}
+#: Time vectors per joint evaluation of several seeds: ``problem.evaluate`` costs less per
+#: vector up to a few thousand vectors, then more again (its arrays leave the caches).
+MAX_JOINT_ROWS = 2000
 
 
 def swarm_objective(problem: SegmentTimeProblem):
@@ -50,6 +66,33 @@ def solve_swarm(
         options=options,
         seed=seed,
     )
+    return _raw_solution(problem, run)
+
+
+def solve_swarm_seeds(
+    problem: SegmentTimeProblem, options: pso.PSOOptions, seeds, *, variant: str
+) -> list[RawSolution]:
+    """Return ``[solve_swarm(problem, options, s) for s in seeds]``, the seeds run jointly.
+
+    Seeds go in groups of up to :data:`MAX_JOINT_ROWS` particles per joint evaluation.
+    """
+    seeds = list(seeds)
+    group = max(1, MAX_JOINT_ROWS // options.n_particles)
+    objective = swarm_objective(problem)
+    runs = []
+    for first in range(0, len(seeds), group):
+        runs += pso.minimize_seeds(
+            objective,
+            problem.lower_bounds_s,
+            problem.upper_bounds_s,
+            seeds=seeds[first : first + group],
+            variant=variant,
+            options=options,
+        )
+    return [_raw_solution(problem, run) for run in runs]
+
+
+def _raw_solution(problem: SegmentTimeProblem, run: pso.PSOResult) -> RawSolution:
     return RawSolution.from_segment_times(
         problem,
         run.x,
@@ -72,6 +115,7 @@ def swarm_spec(name: str, label: str, variant: str) -> SolverSpec:
         label=label,
         options_type=pso.PSOOptions,
         solve=partial(solve_swarm, variant=variant),
+        solve_seeds=partial(solve_swarm_seeds, variant=variant),
         aliases=PSO_ALIASES,
         convergence_key="best_fitness",
     )
