@@ -16,10 +16,16 @@ Modules, one concept each:
 - :mod:`~experiments.cli`: ``delta-ocp run | ik | check`` (also ``python -m experiments``).
 """
 
+import importlib
 import logging
-
-from .config import ConfigError, ExperimentConfig, load_config, parse_config
 
 logging.getLogger(__name__).addHandler(logging.NullHandler())
 
 __all__ = ["ConfigError", "ExperimentConfig", "load_config", "parse_config"]
+
+
+def __getattr__(name: str):
+    # Resolved on first use, so `delta-ocp ik` does not import the config machinery.
+    if name in __all__:
+        return getattr(importlib.import_module(".config", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

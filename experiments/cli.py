@@ -15,6 +15,10 @@ Exit codes of ``run`` (one line on stderr for each but 0):
   same way: the workers are ended, the finished rows kept; rerun with ``--resume``.
 
 Workers never outlive the command, even when it is killed (SIGKILL).
+
+Only what a command needs is imported, when it runs: ``ik`` reads the config's
+[robot] table and imports NumPy and the kinematics, not the solvers, the runner,
+pandas or matplotlib (``benchmarks/bench_cli_startup.py`` measures it).
 """
 
 from __future__ import annotations
@@ -25,20 +29,12 @@ import logging
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
+from delta_ocp.errors import DeltaOCPError
 
-from delta_ocp import DeltaOCPError, inverse_kinematics
-from delta_ocp.check.certificate import FEASIBILITY_TOLERANCE
-
-from .config import ConfigError, ExperimentConfig, load_config, parse_config
-from .runner import (
-    OutputWriteError,
-    RunTerminated,
-    WorkerDied,
-    run_experiment,
-    sigterm_as_interrupt,
-)
+if TYPE_CHECKING:
+    from .config import ExperimentConfig
 
 __all__ = ["default_config_text", "main", "resolve_config"]
 
@@ -76,13 +72,23 @@ def default_config_text(name: str = DEFAULT_CONFIG) -> str:
 
 def resolve_config(spec: str | None) -> tuple[ExperimentConfig, str]:
     """Return (config, description) for a path, a shipped config's name, or None (the default)."""
+    from .config import parse_config
+
+    text, description = config_source(spec)
+    return parse_config(text), description
+
+
+def config_source(spec: str | None) -> tuple[str, str]:
+    """Return (TOML text, description) for a path, a shipped config's name, or None."""
+    from .config import ConfigError, read_config_text
+
     if spec is None:
-        return parse_config(default_config_text()), f"shipped config {DEFAULT_CONFIG!r}"
+        return default_config_text(), f"shipped config {DEFAULT_CONFIG!r}"
     path = Path(spec)
     if _is_file(path):
-        return load_config(path), str(path)
+        return read_config_text(path), str(path)
     if not path.suffix and spec in shipped_configs():
-        return parse_config(default_config_text(spec)), f"shipped config {spec!r}"
+        return default_config_text(spec), f"shipped config {spec!r}"
     raise ConfigError(
         f"config {spec!r} is neither a file nor a shipped config ({', '.join(shipped_configs())})"
     )
@@ -168,6 +174,8 @@ def _build_parser() -> argparse.ArgumentParser:
 
 
 def _stop_after_rows() -> int | None:
+    from .config import ConfigError
+
     value = os.environ.get(STOP_AFTER_ENV)
     if not value:
         return None
@@ -180,6 +188,8 @@ def _stop_after_rows() -> int | None:
 
 def output_folder(out: str | None, config_name: str) -> Path:
     """The run's folder: ``--out`` (never empty) or ``results/<config name>``."""
+    from .config import ConfigError
+
     if out is None:
         return Path("results") / config_name
     if not out.strip():
@@ -188,6 +198,8 @@ def output_folder(out: str | None, config_name: str) -> Path:
 
 
 def _command_run(args, argv) -> int:
+    from .config import ConfigError
+    from .runner import run_experiment, sigterm_as_interrupt
     from .tables import SUMMARY_FILE
 
     if args.jobs < 1:
@@ -224,6 +236,8 @@ def _command_run(args, argv) -> int:
 
 
 def _summary_text(summary) -> str:
+    import numpy as np
+
     columns = [
         ("case", "case", "{}"),
         ("solver", "solver", "{}"),
@@ -252,12 +266,16 @@ def _summary_text(summary) -> str:
 
 
 def _command_ik(args) -> int:
-    config, _ = resolve_config(args.config)
+    import numpy as np
+
+    from delta_ocp.robot.kinematics import inverse_kinematics
+
+    from .config import parse_robot
+
+    text, _ = config_source(args.config)
     point = np.array([args.x, args.y, args.z])
-    try:
-        angles = inverse_kinematics(point, config.robot.geometry())
-    except DeltaOCPError as exc:  # its message already names the point
-        raise ConfigError(str(exc)) from exc
+    # DeltaOCPError (its message names the point) is bad input, like a ConfigError.
+    angles = inverse_kinematics(point, parse_robot(text).geometry())
     degrees = np.degrees(angles)
     print(
         f"point ({args.x:g}, {args.y:g}, {args.z:g}) mm -> joint angles (deg): "
@@ -277,6 +295,8 @@ def _command_check(args) -> int:
 
 
 def _checked_times(problem, case, given) -> tuple:
+    from .config import ConfigError
+
     if len(given) != problem.n_segments:
         raise ConfigError(
             f"--times must give {problem.n_segments} segment times for case {case.id}, "
@@ -290,6 +310,10 @@ def _checked_times(problem, case, given) -> tuple:
 
 
 def _check_text(case, problem, times) -> str:
+    import numpy as np
+
+    from delta_ocp.check.certificate import FEASIBILITY_TOLERANCE
+
     evaluation = problem.evaluate(times[None])
     peaks, check = evaluation.peaks, evaluation.check  # per segment; the verdict is certify's
     limits = problem.limits
@@ -337,6 +361,8 @@ def _check_text(case, problem, times) -> str:
 
 
 def _joint_range_line(problem, certificate) -> str:
+    import numpy as np
+
     low, high = np.degrees(certificate.min_angle_rad), np.degrees(certificate.max_angle_rad)
     range_low, range_high = np.degrees(problem.geometry.joint_limits_rad)
     inside = certificate.joint_range_violation <= 0.0
@@ -376,14 +402,11 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "ik":
             return _command_ik(args)
         return _command_check(args)
-    except (ConfigError, DeltaOCPError) as exc:
-        message = " ".join(str(exc).split())
-        print(f"error: {message}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except (OutputWriteError, WorkerDied) as exc:
-        print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return EXIT_WRITE_FAILED
+    except DeltaOCPError as exc:  # the package's input errors (ConfigError: below)
+        return _error_line(exc, EXIT_BAD_INPUT)
     except KeyboardInterrupt as exc:
+        from .runner import RunTerminated
+
         detail = f" ({exc})" if str(exc) else ""
         print(
             f"interrupted{detail}; finished rows are kept, rerun with --resume to complete",
@@ -393,3 +416,26 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # e.g. piped into `head`: the reader has all it wants
         sys.stderr.close()
         return 0
+    except Exception as exc:
+        code = _exit_code(exc)
+        if code is None:
+            raise
+        return _error_line(exc, code)
+
+
+def _exit_code(exc: Exception) -> int | None:
+    """The exit code of an expected error, else None (a bug: let it raise)."""
+    # Imported only on this path: a failing command has time, a starting one has not.
+    from .config import ConfigError
+    from .runner import OutputWriteError, WorkerDied
+
+    if isinstance(exc, ConfigError):
+        return EXIT_BAD_INPUT
+    if isinstance(exc, OutputWriteError | WorkerDied):
+        return EXIT_WRITE_FAILED
+    return None
+
+
+def _error_line(exc: Exception, code: int) -> int:
+    print(f"error: {' '.join(str(exc).split())}", file=sys.stderr)
+    return code

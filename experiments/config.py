@@ -61,13 +61,17 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from delta_ocp import DeltaGeometry, DeltaOCPError, KinematicLimits, inverse_kinematics
-from delta_ocp.problem import SegmentTimeProblem, validate_time_bounds
-from delta_ocp.solvers.registry import registered_names, solver_spec
-from delta_ocp.trajectory.family import spline_family
+from delta_ocp import DeltaGeometry, DeltaOCPError, inverse_kinematics
+
+# The problem, the registry and the families are imported where they are used:
+# `delta-ocp ik` reads only [robot] (parse_robot) and must start in a tenth of a second.
+if TYPE_CHECKING:
+    from delta_ocp.check.limits import KinematicLimits
+    from delta_ocp.problem import SegmentTimeProblem
 
 __all__ = [
     "Case",
@@ -79,6 +83,8 @@ __all__ = [
     "TaskConfig",
     "load_config",
     "parse_config",
+    "parse_robot",
+    "read_config_text",
 ]
 
 DEFAULT_SEEDS = 30
@@ -144,6 +150,8 @@ class LimitsConfig:
 
     def kinematic_limits(self) -> KinematicLimits:
         """Return the :class:`KinematicLimits` record."""
+        from delta_ocp.check.limits import KinematicLimits
+
         return KinematicLimits(
             self.max_velocity_rad_s, self.max_acceleration_rad_s2, self.max_jerk_rad_s3
         )
@@ -168,6 +176,8 @@ class SolverConfig:
     @property
     def spec(self):
         """The registry's :class:`~delta_ocp.solvers.registry.SolverSpec` of ``solver``."""
+        from delta_ocp.solvers.registry import solver_spec
+
         return solver_spec(self.solver)
 
 
@@ -230,6 +240,8 @@ class ExperimentConfig:
 
 def build_problem(robot: RobotConfig, case: Case) -> SegmentTimeProblem:
     """Return the :class:`SegmentTimeProblem` of a case (IK of every key point)."""
+    from delta_ocp.problem import SegmentTimeProblem
+
     return SegmentTimeProblem(
         key_points_mm=np.array(case.task.points_mm, dtype=float),
         limits=case.limits.kinematic_limits(),
@@ -244,6 +256,11 @@ def build_problem(robot: RobotConfig, case: Case) -> SegmentTimeProblem:
 
 def load_config(path: str | Path) -> ExperimentConfig:
     """Return the validated config read from a TOML file."""
+    return parse_config(read_config_text(path))
+
+
+def read_config_text(path: str | Path) -> str:
+    """Return a config file's text; ConfigError if it cannot be read or is not UTF-8."""
     path = Path(path)
     try:
         data = path.read_bytes()
@@ -256,7 +273,16 @@ def load_config(path: str | Path) -> ExperimentConfig:
             f"config {str(path)!r} is not UTF-8 text: byte {data[exc.start]:#04x} at offset "
             f"{exc.start}"
         ) from None
-    return parse_config(text)
+    return text
+
+
+def parse_robot(text: str) -> RobotConfig:
+    """Return the validated [robot] table of TOML ``text`` (the rest is not checked)."""
+    try:
+        data = tomllib.loads(text)
+    except (tomllib.TOMLDecodeError, UnicodeError) as exc:
+        raise ConfigError(f"config is not valid TOML: {exc}") from exc
+    return _robot(data.get("robot", {}))
 
 
 def parse_config(text: str) -> ExperimentConfig:
@@ -406,6 +432,8 @@ def _unique_names(kind, items) -> None:
 
 
 def _tasks(data, geometry: DeltaGeometry) -> tuple[TaskConfig, ...]:
+    from delta_ocp.trajectory.family import spline_family
+
     tasks = []
     for index, (where, table) in enumerate(_table_list(data, "task", "tasks")):
         _check_keys(where, table, required={"points_mm"}, allowed={"name", "degrees"})
@@ -445,6 +473,8 @@ def _tasks(data, geometry: DeltaGeometry) -> tuple[TaskConfig, ...]:
 
 
 def _limit_sets(data) -> tuple[LimitsConfig, ...]:
+    from delta_ocp.problem import validate_time_bounds
+
     sets = []
     for index, (where, table) in enumerate(_table_list(data, "limits", "limits")):
         _check_keys(
@@ -493,6 +523,8 @@ def _seeds(field, value) -> tuple[int, ...]:
 
 
 def _solvers(table) -> tuple[SolverConfig, ...]:
+    from delta_ocp.solvers.registry import registered_names
+
     names = registered_names()
     if not isinstance(table, dict) or not table:
         raise ConfigError(f"solvers must configure at least one of {', '.join(names)}")
@@ -517,6 +549,8 @@ def _solver(name: str, body, names: tuple[str, ...]) -> SolverConfig:
         )
     if not _NAME_PATTERN.match(name):
         raise ConfigError(f"{where}: solver label must match [A-Za-z0-9_.]+, got {name!r}")
+    from delta_ocp.solvers.registry import solver_spec
+
     spec = solver_spec(solver)
     seeds = _seeds(f"{where}.seeds", body.get("seeds", DEFAULT_SEEDS))
     label = body.get("label", spec.label if name == solver else f"{spec.label} ({name})")

@@ -1,0 +1,68 @@
+"""Benchmark: start-up of ``delta-ocp ik 0 0 750`` in a fresh process, side by side.
+
+Each command runs ``--repeats`` times in a fresh interpreter, interleaved so all see the
+same load; min and median wall time:
+
+- ``python -c pass`` and ``python -c "import numpy"``: the floor (the IK is NumPy);
+- ``delta-ocp ik 0 0 750`` as it is (only [robot] read, lazy imports);
+- the same answer the way ``ik`` used to get it: the whole config parsed (every case's
+  problem built, every solver module imported) and the runner imported.
+
+Run: ``python benchmarks/bench_cli_startup.py [--repeats 15]``. Target: ``ik`` <= 0.15 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import time
+
+from _timing import machine
+
+EAGER_IK = (
+    "import experiments.runner\n"
+    "from experiments.cli import resolve_config\n"
+    "from delta_ocp import inverse_kinematics\n"
+    "import numpy as np\n"
+    "config, _ = resolve_config(None)\n"
+    "point = np.array([0.0, 0.0, 750.0])\n"
+    "angles = np.degrees(inverse_kinematics(point, config.robot.geometry()))\n"
+    "print(' '.join(f'{a:.4f}' for a in angles))\n"
+)
+
+COMMANDS = {
+    "python -c pass": [sys.executable, "-c", "pass"],
+    "python -c 'import numpy'": [sys.executable, "-c", "import numpy"],
+    "delta-ocp ik 0 0 750": [sys.executable, "-m", "experiments", "ik", "0", "0", "750"],
+    "ik the eager way (whole config, runner)": [sys.executable, "-c", EAGER_IK],
+}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=15)
+    args = parser.parse_args()
+    print(machine())
+    times = {name: [] for name in COMMANDS}
+    for _ in range(args.repeats):
+        for name, command in COMMANDS.items():
+            start = time.perf_counter()
+            subprocess.run(command, check=True, capture_output=True)
+            times[name].append(time.perf_counter() - start)
+    floor = min(times["python -c 'import numpy'"])
+    for name, values in times.items():
+        print(
+            f"{name:42s} min {1e3 * min(values):6.1f} ms, median "
+            f"{1e3 * statistics.median(values):6.1f} ms ({min(values) / floor:4.2f}x numpy import)"
+        )
+    ik, eager = (
+        min(times["delta-ocp ik 0 0 750"]),
+        min(times["ik the eager way (whole config, runner)"]),
+    )
+    print(f"ik: {eager / ik:.2f}x faster than the eager way; target <= 150 ms")
+
+
+if __name__ == "__main__":
+    main()
