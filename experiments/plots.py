@@ -56,6 +56,15 @@ _QUANTITIES = {
 }
 
 
+def _fixed_layout(figure, **margins) -> None:
+    """Place the axes with fixed margins (fractions of the figure).
+
+    Margins chosen once per figure type instead of constrained layout, which draws every
+    figure a second time to measure it (a third of the plotting time of a run).
+    """
+    figure.subplots_adjust(**margins)
+
+
 def _axes(ax, projection=None):
     if ax is not None:
         return ax
@@ -113,7 +122,8 @@ def plot_joint_quantity(
 def _joint_figure(problem: SegmentTimeProblem, times_s, title: str, path: Path) -> None:
     spline = problem.spline(times_s)
     limits = problem.limits
-    figure, axes = plt.subplots(3, 1, figsize=(8, 9), sharex=True, constrained_layout=True)
+    figure, axes = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
+    _fixed_layout(figure, left=0.1, right=0.97, bottom=0.06, top=0.9, hspace=0.22)
     panels = (
         ("position", "joint angle (Fig. 6)", None),
         ("velocity", "joint velocity (Fig. 7)", limits.max_velocity_rad_s),
@@ -343,8 +353,8 @@ def _methods_figure(problem, case_runs, histories, labels, label: str, folder: P
     if all(isinstance(m, JointSpline) for m in motions.values()):
         return
     joints = problem.knots_rad.shape[1]
-    figure, axes = plt.subplots(joints, 1, figsize=(9, 2.6 * joints), sharex=True,
-                                constrained_layout=True)  # fmt: skip
+    figure, axes = plt.subplots(joints, 1, figsize=(9, 2.6 * joints), sharex=True)
+    _fixed_layout(figure, left=0.09, right=0.98, bottom=0.07, top=0.93, hspace=0.12)
     limit = float(np.max(problem.limits.max_velocity_rad_s))
     for index, (solver, motion) in enumerate(motions.items()):
         samples = motion.sample(801)
@@ -373,7 +383,8 @@ def _path_434_figure(problem, equal, label: str, folder: Path) -> None:
     )  # fmt: skip
     _, path_434, _ = _cartesian_samples(baseline, baseline.spline(np.full(3, 0.5)))
     _, path_4334, _ = _cartesian_samples(problem, problem.spline(equal))
-    figure = plt.figure(figsize=(8, 6.5), constrained_layout=True)
+    figure = plt.figure(figsize=(8, 6.5))
+    _fixed_layout(figure, left=0.02, right=0.98, bottom=0.03, top=0.93)
     ax = figure.add_subplot(projection="3d")
     plot_cartesian_path(
         [("4–3–4 (h0, h1, h2, h3)", path_434), ("4–3–3–4 (with h4)", path_4334)],
@@ -400,7 +411,8 @@ def _convergence_figure(config, case, case_runs, histories, labels, label: str, 
     groups = {s: h for s, h in groups.items() if h}
     if not groups:
         return
-    figure, ax = plt.subplots(figsize=(8, 5), constrained_layout=True)
+    figure, ax = plt.subplots(figsize=(8, 5))
+    _fixed_layout(figure, left=0.1, right=0.97, bottom=0.1, top=0.93)
     for index, (solver, group) in enumerate(groups.items()):
         plot_convergence(group, label=labels[solver], ax=ax, colour=f"C{index}")
     feasible_best = case_runs.loc[case_runs["feasible"], "total_time_s"]
@@ -423,7 +435,8 @@ def _before_after_figure(problem, best, label: str, folder: Path) -> None:
     before = np.full(problem.n_segments, paper.BASELINE_SEGMENT_TIME_S)
     t_before, path_before, speed_before = _cartesian_samples(problem, problem.spline(before))
     t_after, path_after, speed_after = _cartesian_samples(problem, problem.spline(best))
-    figure = plt.figure(figsize=(12, 5), constrained_layout=True)
+    figure = plt.figure(figsize=(12, 5))
+    _fixed_layout(figure, left=0.01, right=0.98, bottom=0.1, top=0.89, wspace=0.1)
     ax3d = figure.add_subplot(1, 2, 1, projection="3d")
     plot_cartesian_path(
         [
@@ -450,7 +463,8 @@ def _before_after_figure(problem, best, label: str, folder: Path) -> None:
 
 def _solvers_figure(problem, case_runs, labels, label: str, folder: Path) -> None:
     """Total time and wall time per solver, the paper's best row marked on its task."""
-    figure, axes = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
+    figure, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+    _fixed_layout(figure, left=0.07, right=0.98, bottom=0.1, top=0.87, wspace=0.22)
     plot_solver_boxes(case_runs, "total_time_s", ax=axes[0], ylabel="total time (s)", labels=labels)
     axes[0].set_title("total motion time per solver")
     if paper.is_paper_task(problem.key_points_mm):
