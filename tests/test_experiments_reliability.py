@@ -30,15 +30,24 @@ from experiments.record import RunRecord
 from experiments.runner import LOCK_FILE, run_experiment
 from experiments.store import RunStore, read_runs
 
-LONG_SEEDS = 40
+LONG_CASES, LONG_SEEDS_PER_CASE = 8, 5
+LONG_SEEDS = LONG_CASES * LONG_SEEDS_PER_CASE  # rows of the long run
 
 
 def long_config(tmp_path: Path, name: str = "long") -> Path:
-    """One case, 40 seeds of a 20 x 60 swarm: a few seconds on two workers."""
+    """8 cases x 5 seeds of a 20 x 300 swarm: a few seconds on two workers.
+
+    A PSO solver's seeds on one case are one work item (one joint run), so the rows
+    arrive in 8 bursts of 5: a run stopped after the first burst has rows still to do.
+    """
+    limits = "".join(
+        f'[[limits]]\nname = "v{i}"\nmax_velocity_rad_s = {9.0 + 0.2 * i}\n'
+        for i in range(LONG_CASES)
+    )
     text = (
-        f'name = "{name}"\nplots = false\n[task]\npoints_mm = {PAPER_POINTS}\n'
-        "[limits]\nmax_velocity_rad_s = 10.0\n"
-        f"[solvers.improved_pso]\nparticles = 20\niterations = 60\nseeds = {LONG_SEEDS}\n"
+        f'name = "{name}"\nplots = false\n[task]\npoints_mm = {PAPER_POINTS}\n{limits}'
+        "[solvers.improved_pso]\nparticles = 20\niterations = 300\n"
+        f"seeds = {LONG_SEEDS_PER_CASE}\n"
     )
     path = tmp_path / f"{name}.toml"
     path.write_text(text, encoding="utf-8")

@@ -99,6 +99,8 @@ def test_seed_order_and_repeats_do_not_couple_the_runs():
     options = PSOOptions(n_iterations=30)
     forward = minimize_seeds(sphere, [0, 0], [1, 1], seeds=[1, 2, 1], options=options)
     backward = minimize_seeds(sphere, [0, 0], [1, 1], seeds=[1, 2], options=options)[::-1]
+    (alone,) = minimize_seeds(sphere, [0, 0], [1, 1], seeds=[2], options=options)
+    np.testing.assert_array_equal(alone.x, forward[1].x)
     np.testing.assert_array_equal(forward[0].x, forward[2].x)
     np.testing.assert_array_equal(forward[1].x, backward[0].x)
     np.testing.assert_array_equal(forward[0].x, backward[1].x)
