@@ -29,12 +29,21 @@ import logging
 import os
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+
+import numpy as np
 
 from delta_ocp.errors import DeltaOCPError
+from delta_ocp.robot.kinematics import inverse_kinematics
 
-if TYPE_CHECKING:
-    from .config import ExperimentConfig
+# The config module imports NumPy and the kinematics only (what `ik` needs); the runner,
+# the solvers, pandas and matplotlib are imported by the commands that use them.
+from .config import (
+    ConfigError,
+    ExperimentConfig,
+    parse_config,
+    parse_robot,
+    read_config_text,
+)
 
 __all__ = ["default_config_text", "main", "resolve_config"]
 
@@ -72,16 +81,12 @@ def default_config_text(name: str = DEFAULT_CONFIG) -> str:
 
 def resolve_config(spec: str | None) -> tuple[ExperimentConfig, str]:
     """Return (config, description) for a path, a shipped config's name, or None (the default)."""
-    from .config import parse_config
-
     text, description = config_source(spec)
     return parse_config(text), description
 
 
 def config_source(spec: str | None) -> tuple[str, str]:
     """Return (TOML text, description) for a path, a shipped config's name, or None."""
-    from .config import ConfigError, read_config_text
-
     if spec is None:
         return default_config_text(), f"shipped config {DEFAULT_CONFIG!r}"
     path = Path(spec)
@@ -174,8 +179,6 @@ def _build_parser() -> argparse.ArgumentParser:
 
 
 def _stop_after_rows() -> int | None:
-    from .config import ConfigError
-
     value = os.environ.get(STOP_AFTER_ENV)
     if not value:
         return None
@@ -188,8 +191,6 @@ def _stop_after_rows() -> int | None:
 
 def output_folder(out: str | None, config_name: str) -> Path:
     """The run's folder: ``--out`` (never empty) or ``results/<config name>``."""
-    from .config import ConfigError
-
     if out is None:
         return Path("results") / config_name
     if not out.strip():
@@ -198,7 +199,6 @@ def output_folder(out: str | None, config_name: str) -> Path:
 
 
 def _command_run(args, argv) -> int:
-    from .config import ConfigError
     from .runner import run_experiment, sigterm_as_interrupt
     from .tables import SUMMARY_FILE
 
@@ -236,8 +236,6 @@ def _command_run(args, argv) -> int:
 
 
 def _summary_text(summary) -> str:
-    import numpy as np
-
     columns = [
         ("case", "case", "{}"),
         ("solver", "solver", "{}"),
@@ -266,12 +264,6 @@ def _summary_text(summary) -> str:
 
 
 def _command_ik(args) -> int:
-    import numpy as np
-
-    from delta_ocp.robot.kinematics import inverse_kinematics
-
-    from .config import parse_robot
-
     text, _ = config_source(args.config)
     point = np.array([args.x, args.y, args.z])
     # DeltaOCPError (its message names the point) is bad input, like a ConfigError.
@@ -295,8 +287,6 @@ def _command_check(args) -> int:
 
 
 def _checked_times(problem, case, given) -> tuple:
-    from .config import ConfigError
-
     if len(given) != problem.n_segments:
         raise ConfigError(
             f"--times must give {problem.n_segments} segment times for case {case.id}, "
@@ -310,8 +300,6 @@ def _checked_times(problem, case, given) -> tuple:
 
 
 def _check_text(case, problem, times) -> str:
-    import numpy as np
-
     from delta_ocp.check.certificate import FEASIBILITY_TOLERANCE
 
     evaluation = problem.evaluate(times[None])
@@ -361,8 +349,6 @@ def _check_text(case, problem, times) -> str:
 
 
 def _joint_range_line(problem, certificate) -> str:
-    import numpy as np
-
     low, high = np.degrees(certificate.min_angle_rad), np.degrees(certificate.max_angle_rad)
     range_low, range_high = np.degrees(problem.geometry.joint_limits_rad)
     inside = certificate.joint_range_violation <= 0.0
@@ -426,7 +412,6 @@ def main(argv: list[str] | None = None) -> int:
 def _exit_code(exc: Exception) -> int | None:
     """The exit code of an expected error, else None (a bug: let it raise)."""
     # Imported only on this path: a failing command has time, a starting one has not.
-    from .config import ConfigError
     from .runner import OutputWriteError, WorkerDied
 
     if isinstance(exc, ConfigError):

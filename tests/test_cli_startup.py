@@ -1,0 +1,28 @@
+"""`delta-ocp ik` imports only what it needs (start-up time: benchmarks/bench_cli_startup.py)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+HEAVY = ("pandas", "matplotlib", "casadi", "scipy", "tqdm", "pso")
+HEAVY_OWN = ("experiments.runner", "experiments.tables", "delta_ocp.problem", "delta_ocp.solvers")
+
+PROBE = f"""
+import sys
+from experiments.cli import main
+code = main(["ik", "0", "0", "750"])
+loaded = sorted(
+    m for m in sys.modules
+    if m.split(".")[0] in {HEAVY!r} or m.startswith({HEAVY_OWN!r})
+)
+print(code, loaded)
+"""
+
+
+def test_ik_imports_neither_solvers_nor_runner_nor_plotting():
+    out = subprocess.run(
+        [sys.executable, "-c", PROBE], capture_output=True, text=True, check=True, timeout=60
+    ).stdout.splitlines()
+    assert out[0].startswith("point (0, 0, 750) mm -> joint angles (deg): -12.7617")
+    assert out[-1] == "0 []"
