@@ -6,7 +6,6 @@ import argparse
 from pathlib import Path
 
 from .config import ConfigError
-from .sweep_config import parse_sweep_config
 
 __all__ = ["add_sweep_parser", "command_sweep"]
 
@@ -77,6 +76,7 @@ def command_sweep(args, argv) -> int:
     from .cli import output_folder
     from .runner import sigterm_as_interrupt
     from .sweep import run_sweep
+    from .sweep_config import parse_sweep_config  # imports the problem: only when run
 
     if args.jobs < 1:
         raise ConfigError(f"--jobs must be >= 1, got {args.jobs}")
