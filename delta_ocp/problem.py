@@ -13,6 +13,7 @@ from .check.peaks import SplinePeaks, exact_peaks
 from .errors import DeltaOCPError
 from .robot.geometry import PAPER_GEOMETRY, DeltaGeometry
 from .robot.kinematics import inverse_kinematics
+from .tasks.clearance import ClearancePlane
 from .tasks.gate_path import PAPER_KEY_POINTS_MM
 from .trajectory.family import SplineFamily, spline_family
 from .trajectory.spline import JointSpline, fit_spline, validate_segment_times
@@ -64,6 +65,11 @@ class SegmentTimeProblem:
     degrees : tuple of int
         Polynomial degree per segment.
     geometry : DeltaGeometry
+    clearance : ClearancePlane, optional
+        An obstacle plane the effector must stay beyond over part of the path. It is
+        not part of the exact certificate (forward kinematics is not polynomial):
+        solvers that support it impose it at their transcription points and every
+        result's margin is measured densely (``delta_ocp.analysis.cartesian``).
     """
 
     key_points_mm: np.ndarray
@@ -71,6 +77,7 @@ class SegmentTimeProblem:
     time_bounds_s: tuple[float, float] = (0.05, 0.1)
     degrees: tuple[int, ...] = DEFAULT_DEGREES
     geometry: DeltaGeometry = PAPER_GEOMETRY
+    clearance: ClearancePlane | None = None
     knots_rad: np.ndarray = field(init=False, repr=False)
     _prepared_knots: object = field(init=False, repr=False, compare=False)
 
@@ -85,6 +92,10 @@ class SegmentTimeProblem:
             )
         knots = inverse_kinematics(points, self.geometry)  # raises on unreachable / limits
         lower, upper = validate_time_bounds(self.time_bounds_s)
+        if self.clearance is not None:
+            if not isinstance(self.clearance, ClearancePlane):
+                raise DeltaOCPError(f"clearance must be a ClearancePlane, got {self.clearance!r}")
+            self.clearance.segments(structure.n_segments)  # raises naming bad key points
         if not isinstance(self.limits, KinematicLimits):
             raise DeltaOCPError(f"limits must be a KinematicLimits, got {type(self.limits)}")
         for array in (points, knots):

@@ -17,6 +17,11 @@ Schema (units in the names; every key not listed here is an error)::
     name = "task0"                       # optional; default "task<i>"
     points_mm = [[x, y, z], ...]         # required; n + 1 key points in path order
     degrees = [4, 3, 3, 4]               # default 4-3-3-4
+    [task.clearance]                     # optional obstacle plane (delta_ocp/tasks/clearance.py)
+    point_mm = [0.0, 0.0, 790.0]         # a point of the plane
+    normal = [0.0, 0.0, 1.0]             # towards the free side
+    first_key_point = 1                  # default 1; the span it covers, key-point indices
+    last_key_point = 3                   # default n - 1
 
     [limits]                             # or [[limits]] (a sweep over limit sets)
     name = "limits0"                     # optional; default "limits<j>"
@@ -67,6 +72,7 @@ import numpy as np
 from delta_ocp import DeltaGeometry, DeltaOCPError, KinematicLimits, inverse_kinematics
 from delta_ocp.problem import SegmentTimeProblem, validate_time_bounds
 from delta_ocp.solvers.registry import registered_names, solver_spec
+from delta_ocp.tasks.clearance import ClearancePlane
 from delta_ocp.trajectory.family import spline_family
 
 __all__ = [
@@ -130,6 +136,7 @@ class TaskConfig:
     name: str
     points_mm: tuple[tuple[float, float, float], ...]
     degrees: tuple[int, ...] = DEFAULT_DEGREES
+    clearance: ClearancePlane | None = None
 
 
 @dataclass(frozen=True)
@@ -236,6 +243,7 @@ def build_problem(robot: RobotConfig, case: Case) -> SegmentTimeProblem:
         time_bounds_s=case.limits.segment_time_bounds_s,
         degrees=case.task.degrees,
         geometry=robot.geometry(),
+        clearance=case.task.clearance,
     )
 
 
@@ -408,7 +416,9 @@ def _unique_names(kind, items) -> None:
 def _tasks(data, geometry: DeltaGeometry) -> tuple[TaskConfig, ...]:
     tasks = []
     for index, (where, table) in enumerate(_table_list(data, "task", "tasks")):
-        _check_keys(where, table, required={"points_mm"}, allowed={"name", "degrees"})
+        _check_keys(
+            where, table, required={"points_mm"}, allowed={"name", "degrees", "clearance"}
+        )
         name = _name(f"{where}.name", table.get("name", f"task{index}"))
         degrees_value = table.get("degrees", list(DEFAULT_DEGREES))
         if not isinstance(degrees_value, list) or not all(
@@ -439,9 +449,38 @@ def _tasks(data, geometry: DeltaGeometry) -> tuple[TaskConfig, ...]:
                 f"{where}.points_mm[{i}] = {list(point)}",
                 lambda p=point: inverse_kinematics(np.array(p), geometry),
             )
-        tasks.append(TaskConfig(name, points, degrees))
+        clearance = None
+        if "clearance" in table:
+            clearance = _clearance(f"{where}.clearance", table["clearance"], len(degrees))
+        tasks.append(TaskConfig(name, points, degrees, clearance))
     _unique_names("task", tasks)
     return tuple(tasks)
+
+
+def _clearance(where, table, n_segments: int) -> ClearancePlane:
+    _check_keys(
+        where,
+        table,
+        required={"point_mm", "normal"},
+        allowed={"first_key_point", "last_key_point"},
+    )
+    indices = {}
+    for key in ("first_key_point", "last_key_point"):
+        if key in table:
+            value = table[key]
+            if not isinstance(value, int) or isinstance(value, bool):
+                raise ConfigError(f"{where}.{key} must be an integer, got {value!r}")
+            indices[key] = value
+    plane = _wrap(
+        where,
+        lambda: ClearancePlane(
+            _numbers(f"{where}.point_mm", table["point_mm"], 3),
+            _numbers(f"{where}.normal", table["normal"], 3),
+            **indices,
+        ),
+    )
+    _wrap(where, lambda: plane.segments(n_segments))
+    return plane
 
 
 def _limit_sets(data) -> tuple[LimitsConfig, ...]:

@@ -11,6 +11,9 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from delta_ocp.analysis.cartesian import cartesian_metrics
+from delta_ocp.errors import DeltaOCPError
+
 __all__ = ["RunRecord"]
 
 _NAN = math.nan
@@ -22,6 +25,25 @@ def _segment_times(result) -> tuple[float, ...]:
     if result.segment_times_s is None:
         return ()
     return tuple(float(t) for t in np.ravel(result.segment_times_s))
+
+
+def _cartesian_columns(result, problem) -> dict:
+    if problem is None or result.trajectory is None:
+        return {}
+    key_points = result.info.get("key_points_mm", problem.key_points_mm)
+    try:
+        metrics = cartesian_metrics(
+            result.trajectory, key_points, problem.geometry, problem.clearance
+        )
+    except DeltaOCPError:  # e.g. a motion through a singular pose: no Cartesian columns
+        return {}
+    return {
+        "peak_height_mm": metrics.peak_height_mm,
+        "gate_deviation_mm": metrics.gate_deviation_mm,
+        "path_length_mm": metrics.path_length_mm,
+        "peak_cartesian_speed_mm_s": metrics.peak_speed_mm_s,
+        "clearance_margin_mm": metrics.clearance_margin_mm,
+    }
 
 
 @dataclass(frozen=True)
@@ -43,6 +65,12 @@ class RunRecord:
     max_joint_angle_deg: float = _NAN
     joint_range_violation: float = _NAN
     max_violation: float = _NAN
+    # Cartesian metrics by densely sampled FK (delta_ocp.analysis.cartesian, 10 kHz)
+    peak_height_mm: float = _NAN
+    gate_deviation_mm: float = _NAN
+    path_length_mm: float = _NAN
+    peak_cartesian_speed_mm_s: float = _NAN
+    clearance_margin_mm: float = _NAN
     feasible: bool = False
     status: str = "solver_error"
     wall_time_s: float = _NAN
@@ -62,8 +90,13 @@ class RunRecord:
         return names
 
     @classmethod
-    def from_result(cls, case: str, solver: str, seed: int, result) -> RunRecord:
-        """Build the row of a certified :class:`~delta_ocp.result.OptimizationResult`."""
+    def from_result(cls, case: str, solver: str, seed: int, result, problem=None) -> RunRecord:
+        """Build the row of a certified :class:`~delta_ocp.result.OptimizationResult`.
+
+        With the case's ``problem`` the Cartesian columns are filled too (its geometry,
+        key points and clearance plane; the key points the answer passes, which a free
+        via point may have moved, are the result's ``info["key_points_mm"]``).
+        """
         certificate = result.certificate
         common = {
             "case": case,
@@ -92,6 +125,7 @@ class RunRecord:
             max_joint_angle_deg=float(np.degrees(np.max(certificate.max_angle_rad))),
             joint_range_violation=certificate.joint_range_violation,
             max_violation=certificate.max_violation,
+            **_cartesian_columns(result, problem),
         )
 
     @classmethod

@@ -152,7 +152,7 @@ def execute_run(spec: RunSpec) -> FinishedRun:
     try:
         result = solve(spec.problem, spec.solver.solver, seed=seed, options=spec.solver.options)
         history = dict(result.history) | motion_history(result)
-        return FinishedRun(RunRecord.from_result(case, label, seed, result), history)
+        return FinishedRun(RunRecord.from_result(case, label, seed, result, spec.problem), history)
     except Exception as exc:  # one failed solve is a row, not a crashed experiment
         logger.warning("%s seed %d on %s failed: %s", label, seed, case, exc)
         return FinishedRun(RunRecord.failure(case, label, seed, exc), {})

@@ -23,6 +23,7 @@ from functools import cached_property, lru_cache
 import numpy as np
 
 from ..errors import DegreeSequenceError
+from .polynomial import falling_factorial
 from .spline_system import (
     SplineStructure,
     condition_rows,
@@ -74,6 +75,41 @@ class SplineFamily:
         pinv = np.swapaxes(vt[:, :m], 1, 2) @ (np.swapaxes(u, 1, 2) / sigma[:, :, None])
         return pinv, np.swapaxes(vt[:, m:], 1, 2)
 
+    def derivative_gram(self, segment_times_s, order: int = 3) -> np.ndarray:
+        """Return H(t) (B, N, N) with a^T H a = integral of (d^r q / dt^r)^2 dt, r = order.
+
+        Piece k in normalised time: q^(r) = p_k^(r)(s) / t_k^r and dt = t_k ds, so its
+        share is t_k^(1 - 2r) c_k^T G c_k with G_ml = (m)_r (l)_r / (m + l - 2r + 1).
+        """
+        times = np.atleast_2d(np.asarray(segment_times_s, dtype=float))
+        offsets = self.structure.offsets
+        gram = np.zeros((times.shape[0], offsets[-1], offsets[-1]))
+        for k, degree in enumerate(self.degrees):
+            block = _monomial_gram(degree, int(order))
+            span = slice(offsets[k], offsets[k + 1])
+            gram[:, span, span] = block[None] * times[:, k, None, None] ** (1 - 2 * order)
+        return gram
+
+    def minimum_jerk_free(self, segment_times_s, knots_rad, order: int = 3) -> np.ndarray:
+        """Return the free coordinates z (B, n_free, J) minimising the integrated squared jerk.
+
+        With a = a_p + Z z the cost (a_p + Z z)^T H (a_p + Z z) is a convex quadratic in
+        z (positive definite: a null-space direction of zero jerk would be piecewise
+        quadratic, at rest at the start and zero at every knot, hence zero), so its
+        minimiser solves (Z^T H Z) z = -Z^T H a_p, per time vector and joint, batched.
+        ``order`` 1 or 2 minimises the integrated squared velocity or acceleration instead.
+        """
+        times = np.atleast_2d(np.asarray(segment_times_s, dtype=float))
+        if self.n_free == 0:
+            knots = np.asarray(getattr(knots_rad, "knots_rad", knots_rad), dtype=float)
+            return np.zeros((times.shape[0], 0, knots.shape[-1]))
+        knots = np.asarray(knots_rad, dtype=float)
+        pinv, basis = self.null_space(times)
+        particular = pinv @ (self.structure.select @ knots)  # (B, N, J)
+        gram = self.derivative_gram(times, order)
+        reduced = np.swapaxes(basis, 1, 2) @ gram @ basis  # (B, F, F)
+        return np.linalg.solve(reduced, -(np.swapaxes(basis, 1, 2) @ gram @ particular))
+
     def coefficients(self, segment_times_s, knots_rad, free=None) -> np.ndarray:
         """Return normalised coefficients (B, n, D + 1, J) meeting every condition.
 
@@ -95,6 +131,19 @@ class SplineFamily:
             )
             flat = flat + basis @ z
         return unflatten_coefficients(flat, self.structure)
+
+
+@lru_cache(maxsize=64)
+def _monomial_gram(degree: int, order: int) -> np.ndarray:
+    """G (d + 1, d + 1): integral over [0, 1] of (s^m)^(r) (s^l)^(r) ds, r = order."""
+    powers = np.arange(degree + 1)
+    falling = np.array([falling_factorial(int(m), order) for m in powers], dtype=float)
+    exponent = powers[:, None] + powers[None, :] - 2 * order + 1
+    active = (powers >= order)[:, None] & (powers >= order)[None, :]
+    gram = np.zeros((degree + 1, degree + 1))
+    gram[active] = (np.outer(falling, falling) / np.where(active, exponent, 1))[active]
+    gram.setflags(write=False)
+    return gram
 
 
 def spline_family(degrees) -> SplineFamily:

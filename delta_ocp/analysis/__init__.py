@@ -1,0 +1,1 @@
+"""Sampled analyses of a motion (Cartesian metrics); the exact joint checks live in check/."""
