@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -42,9 +44,8 @@ def test_a_motion_at_rest_off_the_gate_has_the_hand_computed_metrics():
 def test_the_polyline_distance_matches_a_brute_force_sample_of_the_polyline():
     rng = np.random.default_rng(4)
     points = KEY_POINTS.mean(axis=0) + rng.normal(scale=200.0, size=(50, 3))
-    fine = np.concatenate(
-        [a + np.linspace(0, 1, 20001)[:, None] * (b - a) for a, b in zip(KEY_POINTS[:-1], KEY_POINTS[1:])]
-    )
+    steps = np.linspace(0, 1, 20001)[:, None]
+    fine = np.concatenate([a + steps * (b - a) for a, b in itertools.pairwise(KEY_POINTS)])
     brute = np.min(np.linalg.norm(points[:, None] - fine[None], axis=-1), axis=1)
     # the brute-force polyline sample is at most ~0.03 mm coarse: it can only be farther
     exact = distance_to_polyline_mm(points, KEY_POINTS)

@@ -42,10 +42,14 @@ class ClearancePlane:
         point = np.asarray(self.point_mm, dtype=float)
         normal = np.asarray(self.normal, dtype=float)
         if point.shape != (3,) or not np.all(np.isfinite(point)):
-            raise DeltaOCPError(f"clearance point_mm must be 3 finite numbers, got {self.point_mm!r}")
+            raise DeltaOCPError(
+                f"clearance point_mm must be 3 finite numbers, got {self.point_mm!r}"
+            )
         length = float(np.linalg.norm(normal)) if normal.shape == (3,) else 0.0
         if not (np.isfinite(length) and length > 0.0):
-            raise DeltaOCPError(f"clearance normal must be a non-zero 3-vector, got {self.normal!r}")
+            raise DeltaOCPError(
+                f"clearance normal must be a non-zero 3-vector, got {self.normal!r}"
+            )
         object.__setattr__(self, "point_mm", tuple(float(v) for v in point))
         object.__setattr__(self, "normal", tuple(float(v) for v in normal / length))
 
