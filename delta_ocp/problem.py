@@ -108,8 +108,29 @@ class SegmentTimeProblem:
 
     @property
     def family(self) -> SplineFamily:
-        """The trajectory family of ``degrees`` (free coefficients: the minimum-norm member)."""
+        """The trajectory family of ``degrees`` (free coefficients: :meth:`free_coefficients`)."""
         return spline_family(self.degrees)
+
+    @property
+    def free_rule_order(self) -> int:
+        """r of the swarm rule for free coefficients: 2 with an acceleration limit, else 1."""
+        return 2 if self.limits.max_acceleration_rad_s2 is not None else 1
+
+    def free_coefficients(self, segment_times_s) -> np.ndarray | None:
+        """The free coordinates z (B, n_free, J) a time vector alone implies (None: none).
+
+        The rule (for swarms and every time-only evaluation of a family with free
+        coefficients): z minimises the integrated squared r-th derivative of the motion
+        for the given times, a linear least squares under the spline's equality
+        conditions solved in closed form per time vector (batched), with r = 2 (the
+        acceleration) when an acceleration limit is given and r = 1 (the velocity)
+        otherwise. Measured with the improved PSO on the paper task (5 seeds,
+        benchmarks/bench_free_families.py) it beats the minimum-norm member, and the
+        minimum squared jerk, for every family and limit set tried.
+        """
+        if self.family.n_free == 0:
+            return None
+        return self.family.minimum_jerk_free(segment_times_s, self.knots_rad, self.free_rule_order)
 
     def validate_times(self, segment_times_s) -> np.ndarray:
         """Return user-given times as a float array (n,); raise naming a bad one.
@@ -148,7 +169,10 @@ class SegmentTimeProblem:
 
     def spline(self, segment_times_s) -> JointSpline:
         """Return the joint spline for one time vector (n,)."""
-        return fit_spline(self.knots_rad, segment_times_s, self.degrees)
+        free = self.free_coefficients(np.atleast_2d(self.validate_times(segment_times_s)))
+        return fit_spline(
+            self.knots_rad, segment_times_s, self.degrees, None if free is None else free[0]
+        )
 
     def evaluate(self, segment_times_s) -> SwarmEvaluation:
         """Return total time and exact feasibility for a batch (B, n) of time vectors.
@@ -158,7 +182,8 @@ class SegmentTimeProblem:
         (max_violation <= 0). The verdict reported for an answer is :meth:`certify`'s.
         """
         times = validate_segment_times(segment_times_s, self.n_segments)
-        coefficients = self.family.coefficients(times, self._prepared_knots)
+        free = self.free_coefficients(times)
+        coefficients = self.family.coefficients(times, self._prepared_knots, free)
         peaks = exact_peaks(coefficients, times)
         range_violation = joint_range_violation(coefficients, self.geometry.joint_limits_rad)
         check = check_limits(peaks, self.limits, joint_range_violation=range_violation)

@@ -49,6 +49,10 @@ class RawSolution:
     infeasibility_proven : bool
         The solver proved that no feasible answer exists (e.g. IPOPT found every
         relaxation infeasible): an uncertified answer is then INFEASIBLE, else NOT_CERTIFIED.
+    key_points_mm : ndarray (n + 1, 3) or None
+        Where the motion passes the key points when the solver may move some of them
+        (a free via point): the certificate then checks the knots of these points
+        (numeric IK); None means the task's own key points.
     """
 
     trajectory: object | None
@@ -61,6 +65,7 @@ class RawSolution:
     info: dict = field(default_factory=dict)
     failed: bool = False
     infeasibility_proven: bool = False
+    key_points_mm: np.ndarray | None = None
 
     @classmethod
     def from_segment_times(cls, problem, segment_times_s, **records) -> RawSolution:

@@ -13,6 +13,7 @@ solver returns with :func:`delta_ocp.check.certificate.certify` and builds the
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import importlib.util
 import time
@@ -41,6 +42,8 @@ BUILTIN_SOLVERS: dict[str, str] = {
     "improved_pso": "delta_ocp.solvers.improved_pso",
     "standard_pso": "delta_ocp.solvers.standard_pso",
     "ipopt": "delta_ocp.solvers.ipopt",
+    # free coefficients, a free via point, clearance (segment_nlp/extended.py)
+    "ipopt_free": "delta_ocp.solvers.ipopt_free",
     # the free-time optimal control bound (same key points, no spline family)
     "ocp": "delta_ocp.solvers.ocp",
     # peers (docs: each module's docstring), certified by the same certificate
@@ -164,6 +167,8 @@ def certified_result(
 ) -> OptimizationResult:
     """Return the :class:`OptimizationResult` whose verdict is the certificate's."""
     certificate = None
+    if raw.key_points_mm is not None:  # the solver moved free key points: their knots
+        problem = dataclasses.replace(problem, key_points_mm=raw.key_points_mm)
     if raw.trajectory is not None:
         certificate = problem.certify(raw.trajectory, raw.segment_times_s)
     if raw.failed or certificate is None:
