@@ -35,7 +35,7 @@ from ..check.scaling import scaling_factor
 from ..problem import SegmentTimeProblem
 from ..result import RawSolution
 from ..trajectory.piecewise import PiecewisePolynomial
-from .options import OptionsError, check_int, check_real
+from .options import OptionsError, check_bool, check_int, check_real
 from .registry import SolverSpec
 
 __all__ = ["SPEC", "OCPOptions", "OptimalMotion", "optimal_motion"]
@@ -57,12 +57,15 @@ class OCPOptions:
         certified IPOPT 4-3-3-4 optimum, falling back to "spline" if it fails)
     tol : float, IPOPT's ``tol``
     max_iter : int, IPOPT's ``max_iter``
+    impose_clearance : bool, impose the task's clearance plane (if any) at every node of
+        the phases it covers, by the symbolic forward kinematics
     """
 
     n_intervals: int = 20
     initial_guess: str = "spline"
     tol: float = 1e-10
     max_iter: int = 1000
+    impose_clearance: bool = True
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -75,6 +78,7 @@ class OCPOptions:
             )
         set_(self, "tol", check_real("tol", self.tol, minimum=1e-14, maximum=1e-2))
         set_(self, "max_iter", check_int("max_iter", self.max_iter, minimum=1, maximum=100000))
+        set_(self, "impose_clearance", check_bool("impose_clearance", self.impose_clearance))
 
     def ipopt_options(self) -> dict:
         """The nlpsol options of this solve."""
@@ -240,13 +244,15 @@ class OptimalMotion:
 
 
 def optimal_motion(
-    knots_rad, limits, joint_limits_rad, options: OCPOptions, start=None
+    knots_rad, limits, joint_limits_rad, options: OCPOptions, start=None, clearance=None
 ) -> OptimalMotion | None:
     """Solve the time-optimal control problem through ``knots_rad`` (K, J) in order.
 
     ``start`` is an initial guess (motion, segment times (K - 1,)) with the knots at its
     segment ends; None uses rest-to-rest quintics per segment. Returns None when IPOPT
     produced no finite answer. ``limits`` is a KinematicLimits for J joints.
+    ``clearance`` is None or (ClearancePlane, DeltaGeometry): the plane imposed at the
+    nodes of the phases it covers.
     """
     from .optimal_control.transcription import cached_transcription
 
@@ -258,11 +264,18 @@ def optimal_motion(
     scaled = _scaled_parameters(knots, limits, joint_limits_rad, units)
     shape = (knots.shape[0] - 1, options.n_intervals, limits.active_orders, knots.shape[1])
     ipopt = tuple(sorted(options.ipopt_options().items()))
+    extra = ()
+    if clearance is not None:
+        plane, geometry = clearance
+        extra = (tuple(plane.segments(knots.shape[0] - 1)), geometry)
+        scaled["clearance_point_mm"] = np.asarray(plane.point_mm)
+        scaled["clearance_normal"] = np.asarray(plane.normal)
+        scaled["position_unit_rad"] = units.position_rad
     low, high = (float(v) for v in joint_limits_rad)
     solve_time_s, build_time_s, iterations = 0.0, 0.0, 0
     # The relaxation without the joint-range rows first; the rows only if it needs them.
     for joint_range in (False, True):
-        transcription = cached_transcription(*shape, joint_range, ipopt)
+        transcription = cached_transcription(*shape, joint_range, ipopt, *extra)
         solution = transcription.solve(scaled, guess)
         solve_time_s += solution.solve_time_s
         build_time_s += transcription.build_time_s
@@ -300,8 +313,16 @@ def solve(problem: SegmentTimeProblem, options: OCPOptions, seed: int) -> RawSol
     if start is None:
         guess_source = "spline"
         start = _spline_guess(problem)
+    clearance = None
+    if options.impose_clearance and problem.clearance is not None:
+        clearance = (problem.clearance, problem.geometry)
     motion = optimal_motion(
-        problem.knots_rad, problem.limits, problem.geometry.joint_limits_rad, options, start
+        problem.knots_rad,
+        problem.limits,
+        problem.geometry.joint_limits_rad,
+        options,
+        start,
+        clearance,
     )
     if motion is None:
         return RawSolution.failure("IPOPT produced no finite answer")

@@ -32,6 +32,11 @@ Every limit holds in continuous time, not only at the nodes:
   of that answer is violated: a relaxation's answer that meets the range solves the
   full problem too.
 
+A clearance plane (optional, ``clearance_segments`` non-empty) is imposed at every node
+of the covered phases through the symbolic forward kinematics,
+(FK(q) - point) . normal >= 0; between nodes it is checked densely afterwards (the
+Cartesian path is not polynomial), and the margin is reported.
+
 Everything is in scaled units (time T0, velocity V0, position V0 T0, acceleration
 V0 / T0, jerk V0 / T0^2) so the variables are O(1); the knots, limits and range are
 Opti parameters, so one built problem serves every task of the same shape
@@ -103,8 +108,12 @@ class OCPTranscription:
         n_joints: int,
         joint_range: bool,
         ipopt_options: dict,
+        clearance_segments: tuple[int, ...] = (),
+        geometry=None,
     ):
         start = time.perf_counter()
+        self.clearance_segments = tuple(clearance_segments)
+        self.geometry = geometry
         self.n_segments = n_segments
         self.n_intervals = n_intervals
         self.active_orders = tuple(active_orders)
@@ -158,7 +167,25 @@ class OCPTranscription:
             low, high = self.q_range[0], self.q_range[1]
             for bernstein in (self.q, q0 + h * v0 / 3, q1 - h * v1 / 3):
                 _bounded(opti, low, bernstein, high)
+        if self.clearance_segments:
+            self._clearance_constraints(opti)
         self.opti = opti
+
+    def _clearance_constraints(self, opti) -> None:
+        """(FK(q) - point) . normal >= 0 at every node of the covered phases (mm)."""
+        from ...robot.kinematics_symbolic import build_fk_function
+
+        fk = build_fk_function(self.geometry)
+        self.plane_point = opti.parameter(3)
+        self.plane_normal = opti.parameter(3)
+        self.position_unit = opti.parameter()
+        big_n = self.n_intervals
+        nodes = sorted(
+            {i for k in self.clearance_segments for i in range(k * big_n, (k + 1) * big_n + 1)}
+        )
+        for i in nodes:
+            point = fk(self.q[:, i] * self.position_unit)
+            opti.subject_to(ca.dot(point - self.plane_point, self.plane_normal) >= 0)
 
     def _velocity_constraints(self, opti, h, v0, a0, a1) -> None:
         """|v| <= V on every interval exactly, by the Lukacs certificate of V -/+ v(s) >= 0."""
@@ -192,6 +219,10 @@ class OCPTranscription:
             opti.set_value(self.j_max, scaled["j_max"])
         if self.joint_range:
             opti.set_value(self.q_range, scaled["q_range"])
+        if self.clearance_segments:
+            opti.set_value(self.plane_point, scaled["clearance_point_mm"])
+            opti.set_value(self.plane_normal, scaled["clearance_normal"])
+            opti.set_value(self.position_unit, scaled["position_unit_rad"])
         for variable, key in (
             (self.durations, "durations"),
             (self.q, "q"),
@@ -238,11 +269,21 @@ def cached_transcription(
     n_joints: int,
     joint_range: bool,
     ipopt_options: tuple[tuple[str, object], ...],
+    clearance_segments: tuple[int, ...] = (),
+    geometry=None,
 ) -> OCPTranscription:
     """Return the built :class:`OCPTranscription` of this shape and IPOPT option set.
 
-    Built once per process; ``ipopt_options`` is a tuple of (key, value) pairs (hashable).
+    Built once per process; ``ipopt_options`` is a tuple of (key, value) pairs (hashable);
+    ``geometry`` (for the forward kinematics) matters only with ``clearance_segments``.
     """
     return OCPTranscription(
-        n_segments, n_intervals, active_orders, n_joints, joint_range, dict(ipopt_options)
+        n_segments,
+        n_intervals,
+        active_orders,
+        n_joints,
+        joint_range,
+        dict(ipopt_options),
+        clearance_segments,
+        geometry,
     )
