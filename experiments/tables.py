@@ -29,6 +29,7 @@ from delta_ocp.check.lower_bound import per_joint_lower_bound
 
 from . import paper
 from .config import Case, ExperimentConfig
+from .methods import has_methods, write_methods
 from .store import RUNS_FILE
 
 __all__ = [
@@ -68,10 +69,15 @@ def _median_certified(group: pd.DataFrame, feasible, column: str) -> float:
     return float(group.loc[feasible, column].astype(float).median())
 
 
-def _case_references(runs: pd.DataFrame, case: str, ocp_labels) -> dict[str, float]:
-    """Best certified spline answer (rows with t_1) and best certified OCP bound of a case."""
+def _case_references(runs, case: str, ocp_labels, other_labels=()) -> dict[str, float]:
+    """Best certified spline answer (rows with t_1) and best certified OCP bound of a case.
+
+    ``other_labels`` (``ipopt_free`` runs: another family or moved key points) have
+    segment times but are not the task's spline, so they are not the spline reference.
+    """
     certified = runs[(runs["case"] == case) & runs["feasible"]]
     spline = certified.dropna(subset=["t_1"]) if "t_1" in certified else certified
+    spline = spline[~spline["solver"].isin(other_labels)]
     ocp = certified[certified["solver"].isin(ocp_labels)]
     best = lambda frame: float(frame["total_time_s"].min()) if len(frame) else np.nan  # noqa: E731
     return {"spline": best(spline), "ocp": best(ocp)}
@@ -87,6 +93,7 @@ def summary_table(runs: pd.DataFrame, config: ExperimentConfig | None = None) ->
     per-joint lower bound is added.
     """
     ocp_labels = [s.name for s in config.solvers if s.solver == "ocp"] if config else []
+    other = [s.name for s in config.solvers if s.solver == "ipopt_free"] if config else []
     bounds = {}
     if config is not None:
         for case in config.cases:
@@ -98,7 +105,7 @@ def summary_table(runs: pd.DataFrame, config: ExperimentConfig | None = None) ->
         # Statistics of the motion time count certified runs only: an infeasible run's
         # shorter time is not an achievement (its share shows in feasible_fraction).
         total = group.loc[feasible, "total_time_s"].astype(float)
-        reference = _case_references(runs, case, ocp_labels)
+        reference = _case_references(runs, case, ocp_labels, other)
         median = float(total.median()) if len(total) else np.nan
         row = {
             "case": case,
@@ -272,6 +279,8 @@ def write_tables(config: ExperimentConfig, out_dir: str | Path) -> dict[str, pd.
     for name, frame in frames.items():
         frame.to_csv(out_dir / name, index=False, float_format="%.10g")
     (out_dir / REPORT_FILE).write_text(report_markdown(config, frames, out_dir), encoding="utf-8")
+    if has_methods(config):  # the OCP bound was run: the methods side by side
+        write_methods(config, out_dir, runs, plots=config.plots)
     logger.info("tables written to %s", out_dir)
     return frames
 

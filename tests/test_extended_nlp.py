@@ -36,7 +36,9 @@ def test_free_coefficients_beat_the_4334_optimum_and_meet_every_condition(
     assert result.success and result.certificate.feasible
     assert result.fun < spline_optimum.fun - 1e-3  # 0.2059 s against 0.2376 s
     coefficients = result.trajectory.coefficients
-    residual = _conditions_residual(coefficients, result.trajectory.durations_s, paper_v10.knots_rad)
+    residual = _conditions_residual(
+        coefficients, result.trajectory.durations_s, paper_v10.knots_rad
+    )
     assert residual < 1e-9
     # the velocity limit, sampled independently of the certificate's roots
     t = np.linspace(0.0, result.trajectory.duration_s, 20001)

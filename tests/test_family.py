@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 from conftest import reference_local_coefficients
@@ -79,3 +81,60 @@ def test_square_families_match_the_independent_local_time_solve(degrees):
 def test_too_few_unknowns_is_an_error():
     with pytest.raises(DegreeSequenceError, match="condition"):
         spline_family((3, 3, 3, 3))
+
+
+def _integrated_square(coefficients, times, order):
+    """Integral of (d^r q / dt^r)^2 by adaptive quadrature of the motion (independent)."""
+    from scipy.integrate import quad
+
+    from delta_ocp.trajectory.piecewise import PiecewisePolynomial
+
+    motion = PiecewisePolynomial(np.concatenate([[0.0], np.cumsum(times)]), coefficients)
+    breaks = motion.breakpoints_s
+    return sum(
+        quad(lambda t: float(np.sum(motion.evaluate([t], order) ** 2)), a, b, epsabs=0, limit=200)[
+            0
+        ]
+        for a, b in itertools.pairwise(breaks)
+    )
+
+
+@pytest.mark.parametrize("order", [1, 2, 3])
+@pytest.mark.parametrize("degrees", [(4, 4, 4, 4), (4, 5, 5, 4), (5, 5, 5, 5)])
+def test_the_rule_minimises_the_integrated_square_against_quadrature(degrees, order):
+    family = spline_family(degrees)
+    rng = np.random.default_rng(order + sum(degrees))
+    times = rng.uniform(0.03, 0.1, size=4)
+    knots = rng.uniform(-0.5, 1.0, size=(5, 3))
+    best = family.minimum_jerk_free(times, knots, order)
+    coefficients = family.coefficients(times, knots, best)[0]
+    assert _conditions_residual(coefficients, times, knots) < 1e-9
+    cost = _integrated_square(coefficients, times, order)
+    # the Gram matrix reproduces the quadrature ...
+    flat = np.concatenate([coefficients[k, : d + 1] for k, d in enumerate(degrees)])
+    gram = family.derivative_gram(times, order)[0]
+    assert np.einsum("nj,nm,mj->", flat, gram, flat) == pytest.approx(cost, rel=1e-9)
+    # ... and every other member (z = 0, random z) costs more
+    for z in (np.zeros_like(best), best + rng.normal(scale=0.05, size=best.shape)):
+        other = family.coefficients(times, knots, z)[0]
+        assert _integrated_square(other, times, order) > cost * (1 + 1e-9)
+
+
+def test_the_problem_rule_is_the_one_its_spline_and_its_evaluation_use():
+    import delta_ocp as dk
+
+    for acceleration, order in ((None, 1), (400.0, 2)):
+        problem = dk.SegmentTimeProblem(
+            np.array(dk.PAPER_KEY_POINTS_MM),
+            dk.KinematicLimits(10.0, acceleration),
+            (0.01, 0.1),
+            degrees=(4, 4, 4, 4),
+        )
+        assert problem.free_rule_order == order
+        times = np.array([0.04, 0.09, 0.085, 0.035])
+        certificate = problem.certify(problem.spline(times), times)
+        swarm = problem.evaluate(times[None]).check
+        assert swarm.velocity_ratio[0] == pytest.approx(certificate.velocity_ratio, rel=1e-12)
+        z = spline_family((4, 4, 4, 4)).minimum_jerk_free(times, problem.knots_rad, order)
+        expected = spline_family((4, 4, 4, 4)).coefficients(times, problem.knots_rad, z)[0]
+        assert np.allclose(problem.spline(times).coefficients, expected, atol=1e-12)
