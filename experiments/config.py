@@ -416,9 +416,7 @@ def _unique_names(kind, items) -> None:
 def _tasks(data, geometry: DeltaGeometry) -> tuple[TaskConfig, ...]:
     tasks = []
     for index, (where, table) in enumerate(_table_list(data, "task", "tasks")):
-        _check_keys(
-            where, table, required={"points_mm"}, allowed={"name", "degrees", "clearance"}
-        )
+        _check_keys(where, table, required={"points_mm"}, allowed={"name", "degrees", "clearance"})
         name = _name(f"{where}.name", table.get("name", f"task{index}"))
         degrees_value = table.get("degrees", list(DEFAULT_DEGREES))
         if not isinstance(degrees_value, list) or not all(

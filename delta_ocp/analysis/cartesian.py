@@ -89,9 +89,7 @@ def _clearance_margin(trajectory, times, points, clearance, n_key_points) -> flo
     return float(np.min(clearance.signed_distance_mm(points[inside])))
 
 
-def cartesian_metrics(
-    trajectory, key_points_mm, geometry, clearance=None
-) -> CartesianMetrics:
+def cartesian_metrics(trajectory, key_points_mm, geometry, clearance=None) -> CartesianMetrics:
     """Return the sampled :class:`CartesianMetrics` of a joint ``trajectory``.
 
     ``key_points_mm`` (n + 1, 3) give the lift direction (first two points) and the gate
