@@ -3,10 +3,11 @@
 Written by ``write_tables`` for every config with an ``ocp`` solver (``beyond.toml``):
 
 - ``methods.csv`` and ``methods.md``: one row per case and solver label, its best
-  certified run: family, total time, its ratio to the case's OCP bound (the ``ocp``
-  label with the most intervals), to the per-joint lower bound and to the best certified
-  4-3-3-4 (``ipopt``) time, the peaks, the joint-range margin (deg), the Cartesian
-  metrics of runs.csv (10 kHz sampled FK), the max violation and the wall time;
+  certified run: family, total time, its ratio to the case's OCP bound (the label
+  ``ocp`` itself when configured, else the ``ocp`` variant with the most intervals), to
+  the per-joint lower bound and to the best certified 4-3-3-4 (``ipopt``) time, the
+  peaks, the joint-range margin (deg), the Cartesian metrics of runs.csv (10 kHz
+  sampled FK), the max violation and the wall time;
 - ``plots/<case>/ocp_vs_spline_joints.png``: joint position, velocity, acceleration and
   jerk of the OCP motion against the best 4-3-3-4 on shared axes;
 - ``plots/<case>/cartesian_paths.png``: every method's best motion in x-z and x-y, the
@@ -61,11 +62,11 @@ def _family(config, solver_config, case) -> str:
 
 
 def _reference_ocp_label(config) -> str | None:
-    """The ``ocp`` label with the finest grid (the tightest bound)."""
+    """The label ``ocp`` itself if configured, else the ``ocp`` variant with the finest grid."""
     ocps = [s for s in config.solvers if s.solver == "ocp"]
     if not ocps:
         return None
-    return max(ocps, key=lambda s: (s.options.n_intervals, s.name == "ocp")).name
+    return max(ocps, key=lambda s: (s.name == "ocp", s.options.n_intervals)).name
 
 
 def _best(group: pd.DataFrame) -> pd.Series | None:

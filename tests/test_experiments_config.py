@@ -150,6 +150,25 @@ BAD_INPUTS = {
                          "robot.joint_limits_deg"),
     "no solvers": ({"solvers": "[solvers]"}, "solvers"),
     "not toml": ({"name": "name = "}, "TOML"),
+    "zero clearance normal": (
+        {"task": f"[task]\npoints_mm = {PAPER_POINTS}\n[task.clearance]\n"
+                 "point_mm = [0, 0, 790]\nnormal = [0, 0, 0]"},
+        "task.clearance",
+    ),
+    "clearance span": (
+        {"task": f"[task]\npoints_mm = {PAPER_POINTS}\n[task.clearance]\n"
+                 "point_mm = [0, 0, 790]\nnormal = [0, 0, 1]\nlast_key_point = 9"},
+        "task.clearance",
+    ),
+    "unknown clearance key": (
+        {"task": f"[task]\npoints_mm = {PAPER_POINTS}\n[task.clearance]\n"
+                 "point_mm = [0, 0, 790]\nnormal = [0, 0, 1]\nheight = 3"},
+        "task.clearance.height",
+    ),
+    "bad via box": ({"solvers": "[solvers.ipopt_free]\nvia_box_mm = [[1, 0, 0], [2, 2, 2]]"},
+                    "solvers.ipopt_free.via_box_mm"),
+    "bad free degrees": ({"solvers": "[solvers.ipopt_free]\ndegrees = [3, 3, 3, 3]"},
+                         "solvers.ipopt_free.degrees"),
 }  # fmt: skip
 
 
