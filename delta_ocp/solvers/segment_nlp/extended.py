@@ -11,9 +11,10 @@ square family (4-3-3-4, ...): C is fixed by t through the equalities. Here
   to them by the **symbolic inverse kinematics** (``build_ik_function``) inside the
   NLP, so the conditions read M(t) C = S K(d, h), with K the knots;
 - a clearance plane (``problem.clearance``) is imposed through the **symbolic forward
-  kinematics** at ``n_clearance_points`` uniform points of every covered segment:
-  (FK(q(s)) - point) . normal >= 0. The motion is then checked densely
-  (:mod:`delta_ocp.analysis.cartesian`); the margin is reported, not certified.
+  kinematics** at ``n_clearance_points`` uniform points of every covered segment,
+  (FK(q(s)) - point) . normal >= 0, plus one slot per segment and exchange round at the
+  closest approach the dense check (1,001 points per segment) found in that round. The
+  margin is reported (``delta_ocp.analysis.cartesian``), not certified.
 
 The rate limits and the joint range are the same rows as in :mod:`.build` (its helpers:
 the fixed grid and slot rows at critical points of earlier iterates, the exchange
@@ -69,7 +70,8 @@ class ExtendedNLP:
 
     x = [t (n), vec(C) (N J, column-major), d (3 if a via point), h (one per lift point)];
     p = [vec(knots) ((n+1) J), vec(key points) ((n+1) 3), lift direction (3),
-    clearance point (3), clearance normal (3), slots (n_slot_layers x n_slots)].
+    clearance point (3), clearance normal (3), slots (n_slot_layers x n_slots),
+    clearance slots (covered segments x n_slot_layers, column-major)].
     Rows: the m J equalities, then labelled inequality rows (``row_kind``: "rate"
     rows carry (order, joint, layer), "knot_range" rows the joint of a moved knot,
     "clearance" rows are >= 0).
@@ -121,9 +123,16 @@ class ExtendedNLP:
         lifts = rest[via.size :]
         return times, stacked, via, lifts
 
-    def pack_parameters(self, knots, key_points, lift_direction, clearance, layers) -> np.ndarray:
+    def pack_parameters(
+        self, knots, key_points, lift_direction, clearance, layers, clearance_layers=()
+    ) -> np.ndarray:
+        """The parameter vector; ``clearance_layers`` (each (n covered segments,)) in s."""
         unused = [np.full(self.n_slots, 0.5)] * (self.shape.n_slot_layers - len(layers))
         point, normal = (np.zeros(3), np.zeros(3)) if clearance is None else clearance
+        n_clear = len(self.shape.clearance_segments)
+        slots = np.full((n_clear, self.shape.n_slot_layers), 0.5)
+        for i, values in enumerate(clearance_layers):
+            slots[:, i] = values
         return np.concatenate(
             [
                 np.ravel(knots, order="F"),
@@ -133,6 +142,7 @@ class ExtendedNLP:
                 np.asarray(normal, float),
                 *map(np.ravel, layers),
                 *unused,
+                np.ravel(slots, order="F"),
             ]
         )
 
@@ -250,17 +260,26 @@ def build_extended_nlp(shape: ExtendedShape) -> ExtendedNLP:
     for i in moved:  # a moved knot must itself lie in the joint range
         for j in range(joints):
             add(knots[i, j], "knot_range", ANGLE_ORDER, j, -1)
-    if shape.clearance_segments:
+    n_clear = len(shape.clearance_segments)
+    clearance_slots = ca.SX.sym("clearance_slots", n_clear, shape.n_slot_layers)
+    if n_clear:
         fk = build_fk_function(shape.geometry)
-        for k in shape.clearance_segments:
+
+        def distance_at(k, s):
             seg = coeffs[offsets[k] : offsets[k + 1], :]
+            angles = ca.vertcat(*(_polynomial_at(seg[:, j], s) for j in range(joints)))
+            return ca.dot(fk(angles) - plane_point, plane_normal)
+
+        for k in shape.clearance_segments:
             for s in np.linspace(0.0, 1.0, shape.n_clearance_points + 1):
-                angles = ca.vertcat(*(_polynomial_at(seg[:, j], s) for j in range(joints)))
-                distance = ca.dot(fk(angles) - plane_point, plane_normal)
-                add(distance, "clearance", ANGLE_ORDER, 0, -1)
+                add(distance_at(k, s), "clearance", ANGLE_ORDER, 0, -1)
     for i, block in enumerate(layer_rows):  # slot rows last, layer after layer
         for row, r, j in block:
             add(row, "rate", r, j, i)
+        # the clearance's own slots: where the dense check found each covered segment's
+        # closest approach to the plane in round i
+        for c, k in enumerate(shape.clearance_segments):
+            add(distance_at(k, clearance_slots[c, i]), "clearance", ANGLE_ORDER, 0, i)
 
     x = ca.vertcat(times, ca.vec(coeffs), offset_vars)
     slot_vector = [sym for layer in slot_symbols for sym in layer]
@@ -271,6 +290,7 @@ def build_extended_nlp(shape: ExtendedShape) -> ExtendedNLP:
         plane_point,
         plane_normal,
         *slot_vector,
+        ca.vec(clearance_slots),
     )
     nlp = {"x": x, "p": p, "f": ca.sum1(times), "g": ca.vertcat(equalities, *expressions)}
     warm_options = {**IPOPT_OPTIONS, **WARM_START_OPTIONS}

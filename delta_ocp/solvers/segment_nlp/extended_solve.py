@@ -29,6 +29,7 @@ from ...check.certificate import FEASIBILITY_TOLERANCE, certify
 from ...check.scaling import scaling_factor
 from ...errors import DeltaOCPError
 from ...problem import SegmentTimeProblem
+from ...robot.kinematics import forward_kinematics
 from ...trajectory.family import spline_family
 from ...trajectory.piecewise import PiecewisePolynomial
 from .extended import ExtendedNLP, ExtendedShape, cached_extended_nlp
@@ -151,31 +152,85 @@ def _task(problem, degrees, key_points) -> SegmentTimeProblem:
     return dataclasses.replace(problem, key_points_mm=key_points, degrees=degrees)
 
 
-def _judge(problem, nlp, x, tolerance) -> tuple:
-    """(trajectory, times, key points, certified, violation, scale) of a decision vector."""
+@dataclass(frozen=True)
+class _Judged:
+    """The exact verdict of one decision vector (and its dense clearance check)."""
+
+    trajectory: PiecewisePolynomial
+    times_s: np.ndarray
+    key_points_mm: np.ndarray
+    certified: bool
+    violation: float
+    scale: float = 1.0
+    clearance_mm: float = float("inf")
+    clearance_s: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def acceptable(self) -> bool:
+        """Certified and (where a plane is imposed) clear of it densely."""
+        return self.certified and self.clearance_mm >= -CLEARANCE_TOLERANCE_MM
+
+    def key(self) -> tuple:
+        """Acceptable first (lowest time), then the least violation, then clearance deficit."""
+        if self.acceptable:
+            return (0, float(np.sum(self.times_s)), 0.0)
+        return (1, max(self.violation, 0.0), -min(self.clearance_mm, 0.0))
+
+
+def _judge(problem, nlp, x, tolerance) -> _Judged:
+    """Certify the motion of a decision vector (scaled if slightly over a rate limit)."""
     times, stacked, via, lifts = nlp.unpack(x)
     times = np.clip(times, *problem.time_bounds_s)
     points = _moved_key_points(problem, nlp, via, lifts)
     breaks = np.concatenate([[0.0], np.cumsum(times)])
-    n = times.size
-    trajectory = PiecewisePolynomial(breaks, nlp.padded(stacked), tuple(range(n + 1)))
+    padded = nlp.padded(stacked)
+    trajectory = PiecewisePolynomial(breaks, padded, tuple(range(times.size + 1)))
+    clearance_mm, clearance_s = _closest_approach(problem, nlp, padded)  # the path: unscaled
+    record = {"clearance_mm": clearance_mm, "clearance_s": clearance_s}
     try:
         task = _task(problem, nlp.shape.degrees, points)
     except DeltaOCPError:  # a moved point outside the reach or the joint range
-        return trajectory, times, points, False, np.inf, 1.0
+        return _Judged(trajectory, times, points, False, np.inf, **record)
     certificate = certify(task, trajectory, times)
     violation = max(certificate.max_violation, certificate.task_violation)
     if violation <= tolerance:
-        return trajectory, times, points, True, violation, 1.0
+        return _Judged(trajectory, times, points, True, violation, **record)
     scale = scaling_factor(
         certificate.velocity_ratio, certificate.acceleration_ratio, certificate.jerk_ratio
     )
     if certificate.task_violation <= tolerance and np.isfinite(scale) and scale > 1.0:
         scaled = trajectory.retimed(scale)
-        again = certify(task, scaled, times * scale)
-        if again.feasible:
-            return scaled, times * scale, points, True, violation, scale
-    return trajectory, times, points, False, violation, 1.0
+        if certify(task, scaled, times * scale).feasible:
+            return _Judged(scaled, times * scale, points, True, violation, scale, **record)
+    return _Judged(trajectory, times, points, False, violation, **record)
+
+
+#: Clearance accepted as met: the dense margin may fall this far below 0 (mm).
+CLEARANCE_TOLERANCE_MM = 1e-6
+
+#: Points per segment of the solver's own dense clearance check (uniform in s).
+CLEARANCE_CHECK_POINTS = 1001
+
+
+def _closest_approach(problem, nlp: ExtendedNLP, padded) -> tuple[float, np.ndarray]:
+    """(least signed distance mm, the s of each covered segment's closest approach)."""
+    segments = nlp.shape.clearance_segments
+    if not segments:
+        return float("inf"), np.zeros(0)
+    s = np.linspace(0.0, 1.0, CLEARANCE_CHECK_POINTS)
+    powers = s[:, None] ** np.arange(padded.shape[1])[None, :]
+    margins, where = [], []
+    for k in segments:
+        angles = powers @ padded[k]  # (S, J)
+        try:
+            distance = problem.clearance.signed_distance_mm(
+                forward_kinematics(angles, problem.geometry)
+            )
+        except DeltaOCPError:  # a pose FK cannot close: no clearance to speak of
+            return float("-inf"), np.full(len(segments), 0.5)
+        margins.append(float(distance.min()))
+        where.append(float(s[int(np.argmin(distance))]))
+    return min(margins), np.array(where)
 
 
 def _rule_stacked(problem, degrees, times) -> np.ndarray:
@@ -236,7 +291,7 @@ def _starts(problem, nlp: ExtendedNLP, settings: ExtendedSettings):
     return starts
 
 
-def _parameters(problem, nlp: ExtendedNLP, layers):
+def _parameters(problem, nlp: ExtendedNLP, layers, clearance_layers):
     clearance = None
     if nlp.shape.clearance_segments:
         clearance = (problem.clearance.point_mm, problem.clearance.normal)
@@ -246,6 +301,7 @@ def _parameters(problem, nlp: ExtendedNLP, layers):
         lift_direction(problem.key_points_mm),
         clearance,
         layers,
+        clearance_layers,
     )
 
 
@@ -258,20 +314,20 @@ def _run_start(problem, nlp, settings, name, x0, is_certified_start, tolerance):
         "lbx": np.concatenate([lbx_t, -free, low_o]),
         "ubx": np.concatenate([ubx_t, free, high_o]),
     }
-    best = None
-    if is_certified_start:
-        best = (x0, _judge(problem, nlp, x0, tolerance))
+    best = _judge(problem, nlp, x0, tolerance) if is_certified_start else None
+    x_best = x0 if is_certified_start else None
+    start_judged = best or _judge(problem, nlp, x0, tolerance)
     layers = [nlp.slot_values(nlp.padded(nlp.unpack(x0)[1]))]
+    clearance_layers = [start_judged.clearance_s]
     warm, rounds, iterations, x = {}, 0, 0, x0
     for _ in range(settings.max_rounds):
         lbg, ubg = nlp.constraint_bounds(
             problem.limits, problem.geometry.joint_limits_rad, len(layers)
         )
         solver = nlp.warm_solver if warm else nlp.solver
+        parameters = _parameters(problem, nlp, layers, clearance_layers)
         try:
-            solution = solver(
-                x0=x, p=_parameters(problem, nlp, layers), lbg=lbg, ubg=ubg, **bounds, **warm
-            )
+            solution = solver(x0=x, p=parameters, lbg=lbg, ubg=ubg, **bounds, **warm)
         except RuntimeError as exc:
             logger.warning("extended NLP start %s failed: %s", name, exc)
             break
@@ -282,29 +338,19 @@ def _run_start(problem, nlp, settings, name, x0, is_certified_start, tolerance):
         if not np.all(np.isfinite(x)):
             break
         judged = _judge(problem, nlp, x, tolerance)
-        if best is None or _key(judged) < _key(best[1]):
-            best = (x, judged)
+        if best is None or judged.key() < best.key():
+            best, x_best = judged, x
         status = str(stats.get("return_status", ""))
-        # Stop when certified as it is, or by a stretch costing at most SCALE_ACCEPT - 1
+        # Stop when acceptable as it is, or by a stretch costing at most SCALE_ACCEPT - 1
         # of the time (the rounds to refine further cost seconds for < 1e-6 relative).
-        certified_cheaply = judged[3] and judged[5] - 1.0 <= SCALE_ACCEPT - 1.0
-        if judged[4] <= tolerance or certified_cheaply or status not in _SOLVED:
+        done = judged.acceptable and judged.scale <= SCALE_ACCEPT
+        if done or status not in _SOLVED:
             break
-        layers = [
-            *layers[-(settings.max_rounds - 1) :],
-            nlp.slot_values(nlp.padded(nlp.unpack(x)[1])),
-        ]
+        layers = [*layers, nlp.slot_values(nlp.padded(nlp.unpack(x)[1]))]
+        clearance_layers = [*clearance_layers, judged.clearance_s]
         lam_g = np.asarray(solution["lam_g"], dtype=float).ravel()
         warm = {"lam_x0": np.asarray(solution["lam_x"], dtype=float).ravel(), "lam_g0": lam_g}
-    return best, rounds, iterations
-
-
-def _key(judged) -> tuple:
-    """Certified first, then the lower total (certified) or the lower violation."""
-    _, times, _, certified, violation, _ = judged
-    return (
-        (0, float(np.sum(times)) if certified else 0.0, 0.0) if certified else (1, 0.0, violation)
-    )
+    return (None if best is None else (x_best, best)), rounds, iterations
 
 
 def solve_extended(problem: SegmentTimeProblem, settings: ExtendedSettings) -> ExtendedAnswer:
@@ -321,19 +367,19 @@ def solve_extended(problem: SegmentTimeProblem, settings: ExtendedSettings) -> E
         )
         total_rounds += rounds
         total_iterations += iterations
-        if found is not None and (best is None or _key(found[1]) < _key(best[1])):
+        if found is not None and (best is None or found[1].key() < best[1].key()):
             best, best_start = found, name
     if best is None:
         raise RuntimeError("every start of the extended NLP failed")
-    x, (trajectory, times, points, certified, violation, scale) = best
+    x, judged = best
     _, _, via, lifts = nlp.unpack(x)
     return ExtendedAnswer(
-        trajectory=trajectory,
-        times_s=times,
-        key_points_mm=points,
-        certified=certified,
-        violation=float(violation),
-        scale=float(scale),
+        trajectory=judged.trajectory,
+        times_s=judged.times_s,
+        key_points_mm=judged.key_points_mm,
+        certified=judged.certified,
+        violation=float(judged.violation),
+        scale=float(judged.scale),
         start=best_start,
         rounds=total_rounds,
         iterations=total_iterations,
