@@ -7,8 +7,9 @@ sets, the improved PSO (20 x 200) is run with the free coordinates z fixed per t
 by four rules, side by side in one run: z = 0 (the minimum-norm member) and the member
 minimising the integrated squared velocity (r = 1), acceleration (r = 2) or jerk (r = 3)
 (``SplineFamily.minimum_jerk_free``). Prints the median certified time per rule over the
-seeds; the problem's rule (``SegmentTimeProblem.free_rule_order``: r = 2 with an
-acceleration limit, else r = 1) is the best or near-best in every row.
+seeds (NaN: no certified run). The problem's rule (``SegmentTimeProblem.free_rule_order``:
+r = 2 with an acceleration limit, else r = 1) is the best in 8 of the 9 rows and within
+0.3 % of the best in the ninth (5-5-5-5 with a jerk limit, where r = 3 wins).
 """
 
 from __future__ import annotations

@@ -124,9 +124,10 @@ class SegmentTimeProblem:
         for the given times, a linear least squares under the spline's equality
         conditions solved in closed form per time vector (batched), with r = 2 (the
         acceleration) when an acceleration limit is given and r = 1 (the velocity)
-        otherwise. Measured with the improved PSO on the paper task (5 seeds,
-        benchmarks/bench_free_families.py) it beats the minimum-norm member, and the
-        minimum squared jerk, for every family and limit set tried.
+        otherwise. Measured with the improved PSO on the paper task (median of 5 seeds,
+        benchmarks/bench_free_families.py, 4-4-4-4, 4-5-5-4, 5-5-5-5 under v, v + a,
+        v + a + j) it beats the minimum-norm member (z = 0) in all 9 cases, and the
+        minimum squared jerk in 8 (5-5-5-5 with a jerk limit: 0.2813 against 0.2806 s).
         """
         if self.family.n_free == 0:
             return None
