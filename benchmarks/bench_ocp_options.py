@@ -7,10 +7,11 @@ and expands the NLP), then ``--repeats`` more times, the variants interleaved so
 is shared; printed: the median repeat solve time (IPOPT only, ``info["solve_time_s"]``),
 its ratio to the default, the iterations and the certified time (which must not change).
 
-Variants: the default (the 4-3-3-4 spline at bang-bang times as the guess); the certified
-4-3-3-4 IPOPT optimum as the guess (``initial_guess = "ipopt"``; its own solve is not
-counted); MUMPS with METIS ordering (``mumps_pivot_order`` 5) and with AMD (0); IPOPT's
-``mu_strategy`` monotone; and no NLP scaling.
+Variants: the shipped setting (MUMPS with AMD ordering, ``mumps_pivot_order`` 0, and the
+4-3-3-4 spline at bang-bang times as the guess); MUMPS's automatic ordering (7, IPOPT's
+default, the setting before AMD was adopted); the certified 4-3-3-4 IPOPT optimum as the
+guess (``initial_guess = "ipopt"``; its own solve is not counted); METIS ordering (5);
+IPOPT's ``mu_strategy`` monotone; and no NLP scaling.
 """
 
 from __future__ import annotations
@@ -33,10 +34,10 @@ class _TunedOptions(OCPOptions):
 
 
 VARIANTS = {
-    "default": ("spline", ()),
+    "default (AMD, the shipped setting)": ("spline", ()),
+    "mumps_pivot_order 7 (MUMPS's automatic choice)": ("spline", (("ipopt.mumps_pivot_order", 7),)),
     "guess = 4-3-3-4 optimum": ("ipopt", ()),
     "mumps_pivot_order 5 (METIS)": ("spline", (("ipopt.mumps_pivot_order", 5),)),
-    "mumps_pivot_order 0 (AMD)": ("spline", (("ipopt.mumps_pivot_order", 0),)),
     "mu_strategy monotone": ("spline", (("ipopt.mu_strategy", "monotone"),)),
     "nlp_scaling_method none": ("spline", (("ipopt.nlp_scaling_method", "none"),)),
 }
@@ -64,16 +65,16 @@ def main() -> None:
             )
             if repeat:  # the first solve includes building and expanding the NLP
                 runs[name].append(motion)
-    base = np.median([m.info["solve_time_s"] for m in runs["default"]])
+    base = np.median([m.info["solve_time_s"] for m in runs[next(iter(VARIANTS))]])
     print("paper task, v 10 rad/s + a 400 rad/s^2, N = 40; repeat solves (IPOPT time)")
     print(
-        f"{'variant':<30}{'solve (s)':>10}{'/ default':>11}{'iters':>7}{'certified time (s)':>20}"
+        f"{"variant":<48}{'solve (s)':>10}{'/ default':>11}{'iters':>7}{'certified time (s)':>20}"
     )
     for name, motions in runs.items():
         solve = np.median([m.info["solve_time_s"] for m in motions])
         total = problem.certify(motions[-1].trajectory)
         print(
-            f"{name:<30}{solve:>10.3f}{solve / base:>11.2f}{motions[-1].info['iterations']:>7}"
+            f"{name:<48}{solve:>10.3f}{solve / base:>11.2f}{motions[-1].info['iterations']:>7}"
             f"{motions[-1].trajectory.duration_s:>14.6f} {'ok' if total.feasible else 'NOT'}"
         )
 

@@ -56,6 +56,9 @@ __all__ = ["IPOPT_DEFAULTS", "OCPTranscription", "ScaledSolution", "cached_trans
 
 #: IPOPT / nlpsol options used; the caller may override ``tol`` and ``max_iter``.
 #: No bound relaxation: a relaxed bound would let the answer exceed a limit by 1e-8.
+#: MUMPS with AMD ordering (pivot order 0): 0.69-0.82 x the default ordering's solve time
+#: at N = 40 with the same certified times (benchmarks/bench_ocp_options.py), most of the
+#: solve being MUMPS.
 IPOPT_DEFAULTS: dict = {
     "expand": True,
     "print_time": False,
@@ -67,6 +70,7 @@ IPOPT_DEFAULTS: dict = {
     "ipopt.max_iter": 1000,
     "ipopt.mu_strategy": "adaptive",
     "ipopt.bound_relax_factor": 0.0,
+    "ipopt.mumps_pivot_order": 0,
 }
 
 #: Smallest phase duration in scaled units (a positive floor keeps h away from 0).
