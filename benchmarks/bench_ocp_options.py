@@ -68,7 +68,7 @@ def main() -> None:
     base = np.median([m.info["solve_time_s"] for m in runs[next(iter(VARIANTS))]])
     print("paper task, v 10 rad/s + a 400 rad/s^2, N = 40; repeat solves (IPOPT time)")
     print(
-        f"{"variant":<48}{'solve (s)':>10}{'/ default':>11}{'iters':>7}{'certified time (s)':>20}"
+        f"{'variant':<48}{'solve (s)':>10}{'/ default':>11}{'iters':>7}{'certified time (s)':>20}"
     )
     for name, motions in runs.items():
         solve = np.median([m.info["solve_time_s"] for m in motions])
