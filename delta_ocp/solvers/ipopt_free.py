@@ -166,7 +166,9 @@ def solve(problem: SegmentTimeProblem, options: IPOPTFreeOptions, seed: int) -> 
         message=message,
         history=history,
         info=info,
-        key_points_mm=answer.key_points_mm,
+        # A point the numeric IK rejects (outside the reach or the joint range) cannot be
+        # certified against: judge the motion against the task's own key points instead.
+        key_points_mm=answer.key_points_mm if np.isfinite(answer.violation) else None,
     )
 
 
