@@ -13,6 +13,7 @@ from .check.peaks import SplinePeaks, exact_peaks
 from .errors import DeltaOCPError
 from .robot.geometry import PAPER_GEOMETRY, DeltaGeometry
 from .robot.kinematics import inverse_kinematics
+from .tasks.clearance import ClearancePlane
 from .tasks.gate_path import PAPER_KEY_POINTS_MM
 from .trajectory.family import SplineFamily, spline_family
 from .trajectory.spline import JointSpline, fit_spline, validate_segment_times
@@ -64,6 +65,11 @@ class SegmentTimeProblem:
     degrees : tuple of int
         Polynomial degree per segment.
     geometry : DeltaGeometry
+    clearance : ClearancePlane, optional
+        An obstacle plane the effector must stay beyond over part of the path. It is
+        not part of the exact certificate (forward kinematics is not polynomial):
+        solvers that support it impose it at their transcription points and every
+        result's margin is measured densely (``delta_ocp.analysis.cartesian``).
     """
 
     key_points_mm: np.ndarray
@@ -71,6 +77,7 @@ class SegmentTimeProblem:
     time_bounds_s: tuple[float, float] = (0.05, 0.1)
     degrees: tuple[int, ...] = DEFAULT_DEGREES
     geometry: DeltaGeometry = PAPER_GEOMETRY
+    clearance: ClearancePlane | None = None
     knots_rad: np.ndarray = field(init=False, repr=False)
     _prepared_knots: object = field(init=False, repr=False, compare=False)
 
@@ -85,6 +92,10 @@ class SegmentTimeProblem:
             )
         knots = inverse_kinematics(points, self.geometry)  # raises on unreachable / limits
         lower, upper = validate_time_bounds(self.time_bounds_s)
+        if self.clearance is not None:
+            if not isinstance(self.clearance, ClearancePlane):
+                raise DeltaOCPError(f"clearance must be a ClearancePlane, got {self.clearance!r}")
+            self.clearance.segments(structure.n_segments)  # raises naming bad key points
         if not isinstance(self.limits, KinematicLimits):
             raise DeltaOCPError(f"limits must be a KinematicLimits, got {type(self.limits)}")
         for array in (points, knots):
@@ -97,8 +108,30 @@ class SegmentTimeProblem:
 
     @property
     def family(self) -> SplineFamily:
-        """The trajectory family of ``degrees`` (free coefficients: the minimum-norm member)."""
+        """The trajectory family of ``degrees`` (free coefficients: :meth:`free_coefficients`)."""
         return spline_family(self.degrees)
+
+    @property
+    def free_rule_order(self) -> int:
+        """r of the swarm rule for free coefficients: 2 with an acceleration limit, else 1."""
+        return 2 if self.limits.max_acceleration_rad_s2 is not None else 1
+
+    def free_coefficients(self, segment_times_s) -> np.ndarray | None:
+        """The free coordinates z (B, n_free, J) a time vector alone implies (None: none).
+
+        The rule (for swarms and every time-only evaluation of a family with free
+        coefficients): z minimises the integrated squared r-th derivative of the motion
+        for the given times, a linear least squares under the spline's equality
+        conditions solved in closed form per time vector (batched), with r = 2 (the
+        acceleration) when an acceleration limit is given and r = 1 (the velocity)
+        otherwise. Measured with the improved PSO on the paper task (median of 5 seeds,
+        benchmarks/bench_free_families.py, 4-4-4-4, 4-5-5-4, 5-5-5-5 under v, v + a,
+        v + a + j) it beats the minimum-norm member (z = 0) in all 9 cases, and the
+        minimum squared jerk in 8 (5-5-5-5 with a jerk limit: 0.2813 against 0.2806 s).
+        """
+        if self.family.n_free == 0:
+            return None
+        return self.family.minimum_jerk_free(segment_times_s, self.knots_rad, self.free_rule_order)
 
     def validate_times(self, segment_times_s) -> np.ndarray:
         """Return user-given times as a float array (n,); raise naming a bad one.
@@ -137,7 +170,10 @@ class SegmentTimeProblem:
 
     def spline(self, segment_times_s) -> JointSpline:
         """Return the joint spline for one time vector (n,)."""
-        return fit_spline(self.knots_rad, segment_times_s, self.degrees)
+        free = self.free_coefficients(np.atleast_2d(self.validate_times(segment_times_s)))
+        return fit_spline(
+            self.knots_rad, segment_times_s, self.degrees, None if free is None else free[0]
+        )
 
     def evaluate(self, segment_times_s) -> SwarmEvaluation:
         """Return total time and exact feasibility for a batch (B, n) of time vectors.
@@ -147,7 +183,8 @@ class SegmentTimeProblem:
         (max_violation <= 0). The verdict reported for an answer is :meth:`certify`'s.
         """
         times = validate_segment_times(segment_times_s, self.n_segments)
-        coefficients = self.family.coefficients(times, self._prepared_knots)
+        free = self.free_coefficients(times)
+        coefficients = self.family.coefficients(times, self._prepared_knots, free)
         peaks = exact_peaks(coefficients, times)
         range_violation = joint_range_violation(coefficients, self.geometry.joint_limits_rad)
         check = check_limits(peaks, self.limits, joint_range_violation=range_violation)

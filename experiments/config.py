@@ -17,6 +17,11 @@ Schema (units in the names; every key not listed here is an error)::
     name = "task0"                       # optional; default "task<i>"
     points_mm = [[x, y, z], ...]         # required; n + 1 key points in path order
     degrees = [4, 3, 3, 4]               # default 4-3-3-4
+    [task.clearance]                     # optional obstacle plane (delta_ocp/tasks/clearance.py)
+    point_mm = [0.0, 0.0, 790.0]         # a point of the plane
+    normal = [0.0, 0.0, 1.0]             # towards the free side
+    first_key_point = 1                  # default 1; the span it covers, key-point indices
+    last_key_point = 3                   # default n - 1
 
     [limits]                             # or [[limits]] (a sweep over limit sets)
     name = "limits0"                     # optional; default "limits<j>"
@@ -66,6 +71,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from delta_ocp import DeltaGeometry, DeltaOCPError, inverse_kinematics
+from delta_ocp.tasks.clearance import ClearancePlane
 
 # The problem, the registry and the families are imported where they are used:
 # `delta-ocp ik` reads only [robot] (parse_robot) and must start in a tenth of a second.
@@ -136,6 +142,7 @@ class TaskConfig:
     name: str
     points_mm: tuple[tuple[float, float, float], ...]
     degrees: tuple[int, ...] = DEFAULT_DEGREES
+    clearance: ClearancePlane | None = None
 
 
 @dataclass(frozen=True)
@@ -248,6 +255,7 @@ def build_problem(robot: RobotConfig, case: Case) -> SegmentTimeProblem:
         time_bounds_s=case.limits.segment_time_bounds_s,
         degrees=case.task.degrees,
         geometry=robot.geometry(),
+        clearance=case.task.clearance,
     )
 
 
@@ -438,7 +446,7 @@ def _tasks(data, geometry: DeltaGeometry) -> tuple[TaskConfig, ...]:
 
     tasks = []
     for index, (where, table) in enumerate(_table_list(data, "task", "tasks")):
-        _check_keys(where, table, required={"points_mm"}, allowed={"name", "degrees"})
+        _check_keys(where, table, required={"points_mm"}, allowed={"name", "degrees", "clearance"})
         name = _name(f"{where}.name", table.get("name", f"task{index}"))
         degrees_value = table.get("degrees", list(DEFAULT_DEGREES))
         if not isinstance(degrees_value, list) or not all(
@@ -469,9 +477,38 @@ def _tasks(data, geometry: DeltaGeometry) -> tuple[TaskConfig, ...]:
                 f"{where}.points_mm[{i}] = {list(point)}",
                 lambda p=point: inverse_kinematics(np.array(p), geometry),
             )
-        tasks.append(TaskConfig(name, points, degrees))
+        clearance = None
+        if "clearance" in table:
+            clearance = _clearance(f"{where}.clearance", table["clearance"], len(degrees))
+        tasks.append(TaskConfig(name, points, degrees, clearance))
     _unique_names("task", tasks)
     return tuple(tasks)
+
+
+def _clearance(where, table, n_segments: int) -> ClearancePlane:
+    _check_keys(
+        where,
+        table,
+        required={"point_mm", "normal"},
+        allowed={"first_key_point", "last_key_point"},
+    )
+    indices = {}
+    for key in ("first_key_point", "last_key_point"):
+        if key in table:
+            value = table[key]
+            if not isinstance(value, int) or isinstance(value, bool):
+                raise ConfigError(f"{where}.{key} must be an integer, got {value!r}")
+            indices[key] = value
+    plane = _wrap(
+        where,
+        lambda: ClearancePlane(
+            _numbers(f"{where}.point_mm", table["point_mm"], 3),
+            _numbers(f"{where}.normal", table["normal"], 3),
+            **indices,
+        ),
+    )
+    _wrap(where, lambda: plane.segments(n_segments))
+    return plane
 
 
 def _limit_sets(data) -> tuple[LimitsConfig, ...]:

@@ -184,7 +184,7 @@ def motion_history(result) -> dict:
 def _finished(spec: RunSpec, result) -> FinishedRun:
     case, label, seed = spec.key
     history = dict(result.history) | motion_history(result)
-    return FinishedRun(RunRecord.from_result(case, label, seed, result), history)
+    return FinishedRun(RunRecord.from_result(case, label, seed, result, spec.problem), history)
 
 
 def _failed(spec: RunSpec, exc: Exception) -> FinishedRun:
