@@ -14,6 +14,7 @@ from ..problem import SegmentTimeProblem
 from ..result import RawSolution, SolverStatus
 from .options import OptionsError, check_bool, check_int
 from .registry import SolverSpec
+from .segment_nlp.starts import DEFAULT_SCALED_SAMPLES
 
 __all__ = ["SPEC", "IPOPTOptions"]
 
@@ -23,6 +24,7 @@ __all__ = ["SPEC", "IPOPTOptions"]
 INTEGER_RANGES = {
     "max_rounds": (1, 200),
     "n_random_starts": (0, 10_000),
+    "n_scaled_samples": (0, 100_000),
     "n_grid_intervals": (1, 200),
     "n_slot_layers": (1, 100),
 }
@@ -36,6 +38,9 @@ class IPOPTOptions:
     ----------
     starts : tuple of tuples, optional
         Extra initial time vectors (e.g. a PSO result), clipped into the bounds.
+    n_scaled_samples : int, random shapes of the time vector (from the run's seed), each
+        scaled exactly onto the rate limits; the cheapest certified one is the first
+        start (0: none). The upper-bound start runs too when no start certifies.
     n_random_starts : int, starts drawn uniformly in the box from the run's seed
     include_upper_start : bool, also start from every t_k at its upper bound
     max_rounds : int, cap on exchange rounds (IPOPT solves) per start; the exchange
@@ -47,8 +52,9 @@ class IPOPTOptions:
     """
 
     starts: tuple[tuple[float, ...], ...] | None = None
-    n_random_starts: int = 3
-    include_upper_start: bool = True
+    n_scaled_samples: int = DEFAULT_SCALED_SAMPLES
+    n_random_starts: int = 0
+    include_upper_start: bool = False
     max_rounds: int = 30
     n_grid_intervals: int = 7
     n_slot_layers: int = 30
@@ -61,9 +67,11 @@ class IPOPTOptions:
             self, "include_upper_start", check_bool("include_upper_start", self.include_upper_start)
         )
         set_(self, "starts", _check_starts(self.starts))
-        if self.starts is None and self.n_random_starts == 0 and not self.include_upper_start:
+        no_start = self.n_scaled_samples == 0 and self.n_random_starts == 0
+        if no_start and self.starts is None and not self.include_upper_start:
             raise OptionsError(
-                "no start: include_upper_start = false, n_random_starts = 0 and no starts"
+                "no start: n_scaled_samples = 0, include_upper_start = false, "
+                "n_random_starts = 0 and no starts"
             )
 
 

@@ -50,10 +50,25 @@ from .build import (
     SegmentTimeNLP,
     cached_segment_time_nlp,
 )
+from .starts import DEFAULT_SCALED_SAMPLES, scaled_sample_starts
 
-__all__ = ["Candidate", "IpoptOptions", "StartOutcome", "certify_by_scaling", "solve_ipopt"]
+__all__ = [
+    "LEGACY_STARTS",
+    "Candidate",
+    "IpoptOptions",
+    "StartOutcome",
+    "certify_by_scaling",
+    "solve_ipopt",
+]
 
 logger = logging.getLogger(__name__)
+
+#: The start policy before the scaled start (1 + 3 starts, each from a point far from
+#: the optimum): about 4x to 10x slower, kept for benchmarks and as a cross-check.
+LEGACY_STARTS = {"n_scaled_samples": 0, "n_random_starts": 3, "include_upper_start": True}
+
+#: Seed stream of the scaled shapes, apart from the random starts' (which stay as before).
+_SAMPLE_STREAM = 1
 
 _INFEASIBLE_STATUSES = frozenset({"Infeasible_Problem_Detected"})
 _SOLVED_STATUSES = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
@@ -63,9 +78,10 @@ _SOLVED_STATUSES = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
 class IpoptOptions:
     """The validated keyword options of :func:`solve_ipopt` (see there)."""
 
-    n_random_starts: int = 3
+    n_random_starts: int = 0
     seed: int | None = 0
-    include_upper_start: bool = True
+    include_upper_start: bool = False
+    n_scaled_samples: int = DEFAULT_SCALED_SAMPLES
     max_rounds: int = DEFAULT_SLOT_LAYERS
     tolerance: float = FEASIBILITY_TOLERANCE
     n_grid_intervals: int = DEFAULT_GRID_INTERVALS
@@ -325,10 +341,19 @@ def _run_start(problem, nlps: _LayeredNLPs, start_s, options: IpoptOptions) -> S
     )
 
 
+def _upper_start(problem: SegmentTimeProblem) -> np.ndarray:
+    return np.full((1, problem.n_segments), problem.time_bounds_s[1])
+
+
 def _start_rows(problem: SegmentTimeProblem, starts, options: IpoptOptions) -> np.ndarray:
     n = problem.n_segments
     lower, upper = problem.time_bounds_s
     rows = []
+    if options.n_scaled_samples > 0:
+        rng = np.random.default_rng(
+            None if options.seed is None else [options.seed, _SAMPLE_STREAM]
+        )
+        rows.append(scaled_sample_starts(problem, rng, options.n_scaled_samples, options.tolerance))
     if options.include_upper_start:
         rows.append(np.full((1, n), upper))
     if options.n_random_starts > 0:
@@ -341,9 +366,20 @@ def _start_rows(problem: SegmentTimeProblem, starts, options: IpoptOptions) -> n
                 f"starts must have shape (k, {n}) and be finite, got shape {supplied.shape}"
             )
         rows.append(supplied)
+    rows = [r for r in rows if r.size]
+    if not rows and options.n_scaled_samples > 0:  # no scaled shape certified: the fallback
+        rows.append(_upper_start(problem))
     if not rows:
-        raise DeltaOCPError("no start: include_upper_start=False, n_random_starts=0, starts=None")
+        raise DeltaOCPError(
+            "no start: n_scaled_samples=0, include_upper_start=False, n_random_starts=0, "
+            "starts=None"
+        )
     return np.concatenate(rows, axis=0)
+
+
+def _has_upper_start(problem: SegmentTimeProblem, start_rows: np.ndarray) -> bool:
+    clipped = np.clip(start_rows, *problem.time_bounds_s)
+    return bool(np.any(np.all(clipped == problem.time_bounds_s[1], axis=1)))
 
 
 def _start_point_outcomes(problem, start_rows, tolerance) -> list[StartOutcome]:
@@ -421,9 +457,10 @@ def solve_ipopt(
     problem: SegmentTimeProblem,
     *,
     starts=None,
-    n_random_starts: int = 3,
+    n_random_starts: int = 0,
     seed: int | None = 0,
-    include_upper_start: bool = True,
+    include_upper_start: bool = False,
+    n_scaled_samples: int = DEFAULT_SCALED_SAMPLES,
     max_rounds: int = DEFAULT_SLOT_LAYERS,
     tolerance: float = FEASIBILITY_TOLERANCE,
     n_grid_intervals: int = DEFAULT_GRID_INTERVALS,
@@ -436,11 +473,16 @@ def solve_ipopt(
     problem : SegmentTimeProblem
     starts : array_like (k, n) or (n,), optional
         Extra initial times (e.g. a PSO result), clipped into the bounds.
-    n_random_starts : int, default 3
+    n_random_starts : int, default 0
         Starts drawn uniformly in the time box with ``numpy.random.default_rng(seed)``.
     seed : int or None, default 0
-    include_upper_start : bool, default True
-        Also start from every t_k at its upper bound.
+    include_upper_start : bool, default False
+        Also start from every t_k at its upper bound. It runs anyway, after the
+        others, when no other start certifies (so INFEASIBLE always includes it).
+    n_scaled_samples : int, default 256
+        Random shapes of the time vector (``default_rng([seed, 1])``), each scaled
+        exactly onto the rate limits (:mod:`.starts`); the cheapest certified one is
+        the first start. 0 disables it; ``LEGACY_STARTS`` is the policy before it.
     max_rounds : int, default 30
         Cap on exchange rounds (IPOPT solves) per start.
     tolerance : float, default FEASIBILITY_TOLERANCE (1e-9)
@@ -476,6 +518,7 @@ def solve_ipopt(
         n_random_starts=n_random_starts,
         seed=seed,
         include_upper_start=include_upper_start,
+        n_scaled_samples=n_scaled_samples,
         max_rounds=max_rounds,
         tolerance=tolerance,
         n_grid_intervals=n_grid_intervals,
@@ -485,6 +528,12 @@ def solve_ipopt(
     start_rows = _start_rows(problem, starts, options)
     nlps = _LayeredNLPs(problem, options)
     outcomes, errors = _run_all_starts(problem, nlps, start_rows, options)
+    if not any(o.certified for o in outcomes) and not _has_upper_start(problem, start_rows):
+        # Nothing certified (or every relaxation infeasible): ask the upper-bound start
+        # too before any verdict, so INFEASIBLE still needs every start to agree.
+        start_rows = np.concatenate([start_rows, _upper_start(problem)], axis=0)
+        more, more_errors = _run_all_starts(problem, nlps, start_rows[-1:], options)
+        outcomes, errors = outcomes + more, errors + more_errors
     outcomes += _start_point_outcomes(problem, start_rows, options.tolerance)
     verdict = _verdict(outcomes, errors, int(start_rows.shape[0]))
     info = {
