@@ -47,6 +47,7 @@ class IPOPTOptions:
         otherwise refines until the certificate's tolerance is met
     n_grid_intervals : int, fixed grid s = i / n_grid_intervals per segment
     n_slot_layers : int, rounds of critical points kept as constraints
+    slot_correction : bool, slot rows follow the peak by a Newton step (fewer rounds)
 
     The acceptance tolerance is the certificate's ``FEASIBILITY_TOLERANCE``, not an option.
     """
@@ -58,14 +59,14 @@ class IPOPTOptions:
     max_rounds: int = 30
     n_grid_intervals: int = 7
     n_slot_layers: int = 30
+    slot_correction: bool = True
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         for name, (low, high) in INTEGER_RANGES.items():
             set_(self, name, check_int(name, getattr(self, name), minimum=low, maximum=high))
-        set_(
-            self, "include_upper_start", check_bool("include_upper_start", self.include_upper_start)
-        )
+        for name in ("include_upper_start", "slot_correction"):
+            set_(self, name, check_bool(name, getattr(self, name)))
         set_(self, "starts", _check_starts(self.starts))
         no_start = self.n_scaled_samples == 0 and self.n_random_starts == 0
         if no_start and self.starts is None and not self.include_upper_start:

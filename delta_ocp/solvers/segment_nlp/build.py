@@ -113,6 +113,7 @@ class SegmentTimeNLP:
         cycle); their rows are the last ones, one block per layer
     build_time_s : float, wall time of building the solver
     options : dict, the nlpsol options used
+    slot_correction : bool, slot rows follow the peak (:func:`_corrected_point`)
     """
 
     degrees: tuple[int, ...]
@@ -129,6 +130,7 @@ class SegmentTimeNLP:
     n_slot_layers: int
     build_time_s: float
     options: dict = field(default_factory=dict)
+    slot_correction: bool = True
 
     @property
     def n_segments(self) -> int:
@@ -224,6 +226,30 @@ def _derivative_at(coeffs, order: int, s):
     return total
 
 
+#: Half-width cap of the window a corrected slot may move in (see :func:`_corrected_point`).
+SLOT_WINDOW = 0.25
+
+
+def _corrected_point(coeffs, order: int, slot):
+    """A point near ``slot`` that follows the peak of p^(order) as the variables move.
+
+    One safeguarded Newton step on p^(order+1)(s) = 0 from the slot (a parameter, the
+    critical point of the previous iterate): delta = -p' p'' / (p''^2 + eps^2) in the
+    current variables. Evaluating the row there gives the local peak to second order
+    (p(s*) - p(sigma) = O(delta^2) is what a fixed slot misses), so the exchange
+    converges in fewer rounds also when a time bound is active. The step is squashed by
+    tanh into (sigma - w, sigma + w) with w = min(sigma, 1 - sigma, SLOT_WINDOW), so the
+    point stays in [0, 1] for every value of the variables: the row is still the
+    limit at *some* point of the segment, a necessary condition, and the NLP remains a
+    relaxation of the continuous problem.
+    """
+    slope = _derivative_at(coeffs, order + 1, slot)
+    curvature = _derivative_at(coeffs, order + 2, slot)
+    step = -slope * curvature / (curvature**2 + 1e-18)
+    window = ca.fmin(ca.fmin(slot, 1.0 - slot), SLOT_WINDOW)
+    return slot + window * ca.tanh(step / window)
+
+
 def _grid_points(degree: int, order: int, segment: int, n_segments: int, grid) -> list[float]:
     """Fixed points for (segment, order): the grid, minus rows that are zero or duplicated.
 
@@ -287,6 +313,7 @@ def build_segment_time_nlp(
     n_joints: int = 3,
     n_grid_intervals: int = DEFAULT_GRID_INTERVALS,
     n_slot_layers: int = DEFAULT_SLOT_LAYERS,
+    slot_correction: bool = True,
 ) -> SegmentTimeNLP:
     """Return a freshly built :class:`SegmentTimeNLP` (IPOPT, exact Hessian).
 
@@ -298,6 +325,8 @@ def build_segment_time_nlp(
     n_joints : int
     n_grid_intervals : int, the fixed grid is s = i / n_grid_intervals
     n_slot_layers : int, >= 1, how many rounds of critical points can stay constrained
+    slot_correction : bool, evaluate slot rows at :func:`_corrected_point` (True) or at
+        the slot itself (False, the first-order exchange)
     """
     start = time.perf_counter()
     structure = spline_structure(tuple(degrees))
@@ -333,7 +362,10 @@ def build_segment_time_nlp(
                     fixed.add(_row_value(seg[:, j], r, s, times[k]), r, j, -1)
                 for layer in range(layers):
                     for i in range(count):
-                        row = _row_value(seg[:, j], r, slots[layer][i, j], times[k])
+                        point = slots[layer][i, j]
+                        if slot_correction:
+                            point = _corrected_point(seg[:, j], r, point)
+                        row = _row_value(seg[:, j], r, point, times[k])
                         layer_rows[layer].add(row, r, j, layer)
     # Slot rows come last, layer after layer, so the loop can shift the multipliers of
     # one layer's block onto the next when it drops the oldest layer.
@@ -360,6 +392,7 @@ def build_segment_time_nlp(
         n_slot_layers=layers,
         build_time_s=time.perf_counter() - start,
         options={"cold": dict(IPOPT_OPTIONS), "warm": warm_options},
+        slot_correction=bool(slot_correction),
     )
     logger.debug(
         "built segment-time NLP %s orders %s: %d variables, %d constraints, %.3f s",
@@ -379,6 +412,9 @@ def cached_segment_time_nlp(
     n_joints: int = 3,
     n_grid_intervals: int = DEFAULT_GRID_INTERVALS,
     n_slot_layers: int = DEFAULT_SLOT_LAYERS,
+    slot_correction: bool = True,
 ) -> SegmentTimeNLP:
     """Return the built NLP for this shape, building it on first use only."""
-    return build_segment_time_nlp(degrees, active_orders, n_joints, n_grid_intervals, n_slot_layers)
+    return build_segment_time_nlp(
+        degrees, active_orders, n_joints, n_grid_intervals, n_slot_layers, slot_correction
+    )

@@ -33,7 +33,7 @@ import logging
 import math
 import numbers
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -86,16 +86,16 @@ class IpoptOptions:
     tolerance: float = FEASIBILITY_TOLERANCE
     n_grid_intervals: int = DEFAULT_GRID_INTERVALS
     n_slot_layers: int = DEFAULT_SLOT_LAYERS
+    slot_correction: bool = True
 
     def __post_init__(self) -> None:
         for name, (low, high) in INTEGER_RANGES.items():
             value = getattr(self, name)
             if not _is_int(value) or not low <= value <= high:
                 raise DeltaOCPError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
-        if not isinstance(self.include_upper_start, bool | np.bool_):
-            raise DeltaOCPError(
-                f"include_upper_start must be True or False, got {self.include_upper_start!r}"
-            )
+        for name in ("include_upper_start", "slot_correction"):
+            if not isinstance(getattr(self, name), bool | np.bool_):
+                raise DeltaOCPError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if self.seed is not None and not (_is_int(self.seed) and self.seed >= 0):
             raise DeltaOCPError(f"seed must be None or an integer >= 0, got {self.seed!r}")
         value = self.tolerance
@@ -193,6 +193,7 @@ class _LayeredNLPs:
             int(problem.knots_rad.shape[1]),
             int(options.n_grid_intervals),
         )
+        self.slot_correction = bool(options.slot_correction)
         self.max_layers = int(options.n_slot_layers)
         self.built: dict[int, SegmentTimeNLP] = {}
         self.build_time_s = 0.0
@@ -205,7 +206,9 @@ class _LayeredNLPs:
         if capacity not in self.built:
             misses = cached_segment_time_nlp.cache_info().misses
             start = time.perf_counter()
-            self.built[capacity] = cached_segment_time_nlp(*self.key, capacity)
+            self.built[capacity] = cached_segment_time_nlp(
+                *self.key, capacity, self.slot_correction
+            )
             if cached_segment_time_nlp.cache_info().misses > misses:
                 self.build_time_s += time.perf_counter() - start
         return self.built[capacity]
@@ -377,9 +380,17 @@ def _start_rows(problem: SegmentTimeProblem, starts, options: IpoptOptions) -> n
     return np.concatenate(rows, axis=0)
 
 
-def _has_upper_start(problem: SegmentTimeProblem, start_rows: np.ndarray) -> bool:
-    clipped = np.clip(start_rows, *problem.time_bounds_s)
-    return bool(np.any(np.all(clipped == problem.time_bounds_s[1], axis=1)))
+def _fallback_rows(problem: SegmentTimeProblem, start_rows, options: IpoptOptions) -> np.ndarray:
+    """The legacy starts (upper bound + 3 random) not yet run, when the scaled start is on."""
+    if options.n_scaled_samples == 0:
+        return np.zeros((0, problem.n_segments))
+    legacy = replace(options, **LEGACY_STARTS)
+    rows = _start_rows(problem, None, legacy)
+    done = np.clip(start_rows, *problem.time_bounds_s)
+    new = [
+        r for r in rows if not np.any(np.all(done == np.clip(r, *problem.time_bounds_s), axis=1))
+    ]
+    return np.array(new).reshape(-1, problem.n_segments)
 
 
 def _start_point_outcomes(problem, start_rows, tolerance) -> list[StartOutcome]:
@@ -465,6 +476,7 @@ def solve_ipopt(
     tolerance: float = FEASIBILITY_TOLERANCE,
     n_grid_intervals: int = DEFAULT_GRID_INTERVALS,
     n_slot_layers: int = DEFAULT_SLOT_LAYERS,
+    slot_correction: bool = True,
 ) -> OptimizationResult:
     """Return the best certified IPOPT solution over the starts, as an OptimizationResult.
 
@@ -493,6 +505,10 @@ def solve_ipopt(
         constraint set only grows, so it cannot cycle.
     n_grid_intervals : int, default 7
         Fixed grid s = i / n_grid_intervals per segment.
+    slot_correction : bool, default True
+        Slot rows follow the peak by one safeguarded Newton step in the variables
+        (:func:`.build._corrected_point`), so the exchange needs fewer rounds; False
+        keeps them at the previous iterate's critical points.
 
     Returns
     -------
@@ -523,16 +539,19 @@ def solve_ipopt(
         tolerance=tolerance,
         n_grid_intervals=n_grid_intervals,
         n_slot_layers=n_slot_layers,
+        slot_correction=slot_correction,
     )
     wall_start = time.perf_counter()
     start_rows = _start_rows(problem, starts, options)
     nlps = _LayeredNLPs(problem, options)
     outcomes, errors = _run_all_starts(problem, nlps, start_rows, options)
-    if not any(o.certified for o in outcomes) and not _has_upper_start(problem, start_rows):
-        # Nothing certified (or every relaxation infeasible): ask the upper-bound start
-        # too before any verdict, so INFEASIBLE still needs every start to agree.
-        start_rows = np.concatenate([start_rows, _upper_start(problem)], axis=0)
-        more, more_errors = _run_all_starts(problem, nlps, start_rows[-1:], options)
+    fallback = _fallback_rows(problem, start_rows, options)
+    if fallback.size and not any(o.certified for o in outcomes):
+        # Nothing certified (or the relaxation reported infeasible): run the legacy
+        # starts too before any verdict, so INFEASIBLE needs at least the agreement of
+        # the four starts it needed before the scaled start.
+        start_rows = np.concatenate([start_rows, fallback], axis=0)
+        more, more_errors = _run_all_starts(problem, nlps, fallback, options)
         outcomes, errors = outcomes + more, errors + more_errors
     outcomes += _start_point_outcomes(problem, start_rows, options.tolerance)
     verdict = _verdict(outcomes, errors, int(start_rows.shape[0]))
