@@ -35,7 +35,7 @@ from conftest import independent_violation
 from delta_ocp import KinematicLimits, forward_kinematics
 from delta_ocp.errors import DeltaOCPError
 from delta_ocp.problem import SegmentTimeProblem
-from delta_ocp.solvers.segment_nlp.solve import solve_ipopt
+from delta_ocp.solvers.segment_nlp.solve import LEGACY_STARTS, solve_ipopt
 from delta_ocp.solvers.swarm import solve_pso
 
 FAMILIES = ((4, 3, 3, 4), (4, 3, 4), (3, 5, 3), (5,))
@@ -66,13 +66,29 @@ def _draw_problem(rng, degrees, bounds):
             continue
 
 
-def random_task(seed: int) -> SegmentTimeProblem:
-    """Return task ``seed``: a loose-box problem with its bounds pulled onto the optimum."""
+#: The loose solve of the tasks of the 4-segment runs: the single upper-bound start of the
+#: first-order exchange, as when those runs were first made (so the tasks stay the same).
+FIRST_ORDER_UPPER_START = {**LEGACY_STARTS, "n_random_starts": 0, "slot_correction": False}
+
+
+def long_degrees(seed: int) -> tuple[int, ...]:
+    """4-3-...-3-4 with 4 + seed % 13 segments: 4 to 16 segments over 13 seeds."""
+    n_segments = 4 + seed % 13
+    return (4, *(3,) * (n_segments - 2), 4)
+
+
+def random_task(seed: int, degrees=None, first_solve=None) -> SegmentTimeProblem:
+    """Return task ``seed``: a loose-box problem with its bounds pulled onto the optimum.
+
+    ``degrees`` defaults to the family ``FAMILIES[seed % 4]``; ``first_solve`` are the
+    ``solve_ipopt`` options of the loose solve (default ``FIRST_ORDER_UPPER_START``).
+    """
     rng = np.random.default_rng([20_251_214, seed])
-    degrees = FAMILIES[seed % len(FAMILIES)]
+    degrees = FAMILIES[seed % len(FAMILIES)] if degrees is None else tuple(degrees)
+    first_solve = FIRST_ORDER_UPPER_START if first_solve is None else first_solve
     while True:
         loose = _draw_problem(rng, degrees, LOOSE_BOUNDS_S)
-        first = solve_ipopt(loose, n_random_starts=0, seed=seed)
+        first = solve_ipopt(loose, seed=seed, **first_solve)
         if first.success:
             break
     times = first.x
@@ -98,6 +114,7 @@ class ReferenceEffort:
 
     pso_seeds: int = 2
     random_starts: int = 6
+    scaled_samples: int = 4096
 
 
 #: The 2,000-task run trades reference effort for count (about 2 s per task).
@@ -112,6 +129,8 @@ def reference_total(problem: SegmentTimeProblem, candidates, seed: int, effort) 
         problem,
         starts=pso_starts or None,
         n_random_starts=effort.random_starts,
+        include_upper_start=True,
+        n_scaled_samples=effort.scaled_samples,
         seed=seed + 100_000,
     )
     points = [*candidates, *pso_starts, polished.x]
@@ -129,12 +148,16 @@ def _bound_active(problem, result) -> bool:
     return bool(np.any(at_lower | at_upper))
 
 
-def _miss(seed: int, effort: ReferenceEffort, active: list) -> str | None:
+def _miss(seed: int, effort: ReferenceEffort, active: list, long: bool = False) -> str | None:
     """Return a description of what went wrong on task ``seed``, or None.
 
     Appends to ``active`` whether a pulled-in bound is active at IPOPT's answer.
+    ``long``: the 4-to-16-segment task of :func:`long_degrees` (loose solve: the default).
     """
-    problem = random_task(seed)
+    if long:
+        problem = random_task(seed, long_degrees(seed), first_solve={})
+    else:
+        problem = random_task(seed)
     result = solve_ipopt(problem, seed=seed)
     active.append(_bound_active(problem, result))
     if result.success and not _certified_independently(problem, result.x):
@@ -151,21 +174,25 @@ def _miss(seed: int, effort: ReferenceEffort, active: list) -> str | None:
     return None
 
 
-def _run(seeds, effort: ReferenceEffort = ReferenceEffort()) -> list[bool]:
+def _run(seeds, effort: ReferenceEffort = ReferenceEffort(), long: bool = False) -> list[bool]:
     """Assert zero misses over the tasks; return per task whether a pulled bound is active."""
     shard = os.environ.get("DELTA_OCP_TASK_SHARD")
-    if shard:  # whole cycles of the families per shard, so the shards cost alike
+    if shard:  # whole cycles of the families (or lengths) per shard, so the shards cost alike
         index, count = (int(v) for v in shard.split("/"))
-        seeds = [s for s in seeds if (s // len(FAMILIES)) % count == index]
+        cycle = 13 if long else len(FAMILIES)
+        seeds = [s for s in seeds if (s // cycle) % count == index]
     log = os.environ.get("DELTA_OCP_TASK_LOG")  # one line per task, to follow a slow run
     misses, active = [], []
     for seed in seeds:
-        miss = _miss(seed, effort, active)
+        miss = _miss(seed, effort, active, long)
         if miss is not None:
             misses.append(miss)
         if log:
             with open(log, "a") as stream:
                 stream.write(f"{seed} {'ok' if miss is None else miss}\n")
+    if log:
+        with open(log, "a") as stream:
+            stream.write(f"done: {len(misses)} misses in {len(seeds)} tasks\n")
     assert not misses, f"{len(misses)} misses in {len(seeds)} tasks:\n" + "\n".join(misses)
     return active
 
@@ -185,3 +212,18 @@ def test_random_tasks_with_active_bounds_500():
 @pytest.mark.slow
 def test_random_tasks_with_active_bounds_2000():
     _run(range(10_000, 12_000), LIGHT)
+
+
+#: The 1,000-task run of 4 to 16 segments: one PSO seed (its cost grows with the length),
+#: the scaled start from 4,096 shapes, the upper-bound start and four random starts.
+LONG = ReferenceEffort(pso_seeds=1, random_starts=4, scaled_samples=4096)
+
+
+def test_long_random_tasks_with_active_bounds():
+    """Two of the 4-to-16-segment tasks (4 and 5 segments) in the default run."""
+    _run([20_007, 20_008], LONG, long=True)
+
+
+@pytest.mark.slow
+def test_long_random_tasks_with_active_bounds_1000():
+    _run(range(20_000, 21_000), LONG, long=True)
