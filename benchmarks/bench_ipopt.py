@@ -1,57 +1,147 @@
-"""Wall time of IPOPT segment-time solves: one-time build cost, then certified solves.
+"""Certified IPOPT segment-time solves, new path against the old one, by number of segments.
 
-Run: python benchmarks/bench_ipopt.py [--repeats 30]
-Prints the build cost per problem shape (every slot-layer capacity the first solve
-needed) and the median wall time of one certified solve (solvers already built),
-single start (upper bounds) and multi-start (+3 random).
+Run: python benchmarks/bench_ipopt.py [--repeats 3] [--segments 4 6 8 12 16] [--tasks 2]
+
+"new" is today's default: the first start is the cheapest of 256 exactly scaled random
+shapes and the slot rows follow the peak (``slot_correction``); "old" is the policy
+before it (``LEGACY_STARTS``: upper bounds + 3 random starts, first-order exchange).
+For each problem it prints the build time of the NLPs the first solve needed (every
+slot-layer capacity; new and old are separate builds), then the median wall time over
+the repeats of: new default, new single upper-bound start, old default, old single
+upper-bound start, with the certified totals and the relative gap new - old.
+
+The problems: the paper's four cases, then for each segment count random reachable
+tasks (forward kinematics of random joint angles, 4-3-...-3-4, random velocity limits
+and, in every other task, acceleration limits, t_i in [0.01, 0.6] s), seeded.
 """
 
 from __future__ import annotations
 
 import argparse
+import time
 import warnings
 
 import numpy as np
+from _timing import machine
 
+import delta_ocp as dk
 from delta_ocp.problem import paper_problem
-from delta_ocp.solvers.segment_nlp.solve import solve_ipopt
+from delta_ocp.solvers.segment_nlp.solve import LEGACY_STARTS, solve_ipopt
 
-CASES = {
-    "paper 10 rad/s, t in [0.05, 0.1]": {},
-    "paper 10 rad/s, t in [0.01, 0.1]": {"time_bounds_s": (0.01, 0.1)},
-    "paper 10 rad/s + 400 rad/s^2": {"max_acceleration_rad_s2": 400.0},
-    "paper 10 rad/s + 400 rad/s^2, t in [0.01, 0.1]": {
-        "max_acceleration_rad_s2": 400.0,
-        "time_bounds_s": (0.01, 0.1),
-    },
+PAPER_CASES = {
+    "paper v10 t[0.05,0.1]": {},
+    "paper v10 t[0.01,0.1]": {"time_bounds_s": (0.01, 0.1)},
+    "paper v10 a400 t[0.05,0.1]": {"max_acceleration_rad_s2": 400.0},
+    "paper v10 a400 t[0.01,0.1]": {"max_acceleration_rad_s2": 400.0, "time_bounds_s": (0.01, 0.1)},
 }
+
+POLICIES = {
+    "new default": {},
+    "new single (upper)": {"n_scaled_samples": 0, "include_upper_start": True},
+    "old default (1+3)": {**LEGACY_STARTS, "slot_correction": False},
+    "old single (upper)": {**LEGACY_STARTS, "n_random_starts": 0, "slot_correction": False},
+}
+
+
+def random_task(n_segments: int, seed: int) -> dk.SegmentTimeProblem:
+    """A reachable random task of ``n_segments`` (4-3-...-3-4), seeded."""
+    rng = np.random.default_rng([12, n_segments, seed])
+    degrees = (4, *(3,) * (n_segments - 2), 4)
+    while True:
+        angles = rng.uniform(np.radians(-35.0), np.radians(75.0), size=(n_segments + 1, 3))
+        velocity = rng.uniform(3.0, 15.0, size=3)
+        acceleration = rng.uniform(100.0, 800.0, size=3) if seed % 2 else None
+        try:
+            points = dk.forward_kinematics(angles)
+            limits = dk.KinematicLimits(velocity, acceleration)
+            return dk.SegmentTimeProblem(points, limits, time_bounds_s=(0.01, 0.6), degrees=degrees)
+        except dk.DeltaOCPError:
+            continue
+
+
+def _build_time(problem, options) -> float:
+    start = time.perf_counter()
+    result = solve_ipopt(problem, **options)
+    first = time.perf_counter() - start
+    return result.info["build_time_s"], first
+
+
+def measure(label: str, problem, repeats: int) -> dict:
+    """Print one problem's line per policy; return {policy: (median s, total s)}."""
+    builds = {
+        "new": _build_time(problem, POLICIES["new default"]),
+        "old": _build_time(problem, POLICIES["old default (1+3)"]),
+    }
+    print(
+        f"{label} ({problem.n_segments} segments): build new {builds['new'][0] * 1e3:.0f} ms, "
+        f"old {builds['old'][0] * 1e3:.0f} ms (first solve incl. build "
+        f"{builds['new'][1] * 1e3:.0f} / {builds['old'][1] * 1e3:.0f} ms)"
+    )
+    out = {}
+    for name, options in POLICIES.items():
+        walls, result = [], None
+        for _ in range(repeats):
+            result = solve_ipopt(problem, **options)
+            walls.append(result.wall_time_s)
+        total = result.fun if result.success else np.inf
+        out[name] = (float(np.median(walls)), total)
+        print(
+            f"  {name:19s} median {np.median(walls) * 1e3:7.1f} ms (min {np.min(walls) * 1e3:7.1f})"
+            f"  {result.status.value:13s} total {total:.10f} s  rounds {result.info['rounds']}"
+        )
+    new, old = out["new default"], out["old default (1+3)"]
+    if np.isfinite(old[1]):
+        gap = (new[1] - old[1]) / old[1]
+        print(
+            f"  old/new time {old[0] / new[0]:.1f}x, certified total (new - old) / old = {gap:.1e}"
+        )
+    out["build"] = builds
+    return out
+
+
+def _median_built(build_times) -> float:
+    """Median over the problems whose first solve built its NLPs (0: a shape seen before)."""
+    built = [t for t in build_times if t > 0.0]
+    return float(np.median(built)) if built else float("nan")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--repeats", type=int, default=30)
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--segments", type=int, nargs="+", default=[4, 6, 8, 12, 16])
+    parser.add_argument("--tasks", type=int, default=2, help="random tasks per segment count")
     args = parser.parse_args()
     warnings.simplefilter("ignore", RuntimeWarning)
-    for label, kwargs in CASES.items():
-        problem = paper_problem(**kwargs)
-        build_s = solve_ipopt(problem).info["build_time_s"]  # fills the cache
-        lines = []
-        for name, n_random in (("single start", 0), ("multi-start (1+3)", 3)):
-            times, result = [], None
-            for _ in range(args.repeats):
-                result = solve_ipopt(problem, n_random_starts=n_random)
-                times.append(result.wall_time_s)
-            assert result.success
-            lines.append(
-                f"  {name:18s} median {np.median(times) * 1e3:6.1f} ms  "
-                f"(min {np.min(times) * 1e3:5.1f}, max {np.max(times) * 1e3:5.1f})  "
-                f"nit {result.nit:3d}  rounds {result.info['rounds']}  "
-                f"total {result.fun:.10f} s  max_violation {result.max_violation:.2e}  "
-                f"lambda-1 {result.info['scale'] - 1.0:.1e}"
+    print(machine())
+    rows = []
+    for label, kwargs in PAPER_CASES.items():
+        rows.append((4, "paper", measure(label, paper_problem(**kwargs), args.repeats)))
+    for n in args.segments:
+        for seed in range(args.tasks):
+            rows.append(
+                (
+                    n,
+                    "random",
+                    measure(f"random n={n} seed={seed}", random_task(n, seed), args.repeats),
+                )
             )
-        print(f"{label}: build {build_s * 1e3:.0f} ms")
-        print("\n".join(lines))
-        print(f"  x = {np.array2string(result.x, precision=6)}")
+    print(
+        "\nmedian over the problems of each group (ms): new default | old default | ratio;"
+        " build new | old (ms)"
+    )
+    groups = [("paper", 4)] + [("random", n) for n in args.segments]
+    for kind, n in groups:
+        group = [r for m, k, r in rows if k == kind and m == n]
+        if not group:
+            continue
+        new = np.median([r["new default"][0] for r in group]) * 1e3
+        old = np.median([r["old default (1+3)"][0] for r in group]) * 1e3
+        build_new = _median_built([r["build"]["new"][0] for r in group]) * 1e3
+        build_old = _median_built([r["build"]["old"][0] for r in group]) * 1e3
+        print(
+            f"  {kind:6s} n={n:2d}: {new:7.1f} | {old:8.1f} | {old / new:5.1f}x;"
+            f" build {build_new:6.0f} | {build_old:6.0f}"
+        )
 
 
 if __name__ == "__main__":

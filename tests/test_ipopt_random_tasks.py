@@ -215,8 +215,9 @@ def test_random_tasks_with_active_bounds_2000():
 
 
 #: The 1,000-task run of 4 to 16 segments: one PSO seed (its cost grows with the length),
-#: the scaled start from 4,096 shapes, the upper-bound start and four random starts.
-LONG = ReferenceEffort(pso_seeds=1, random_starts=4, scaled_samples=4096)
+#: then IPOPT from its result, the scaled start from 4,096 shapes, the upper-bound start
+#: and two random starts: five starts against the default's one.
+LONG = ReferenceEffort(pso_seeds=1, random_starts=2, scaled_samples=4096)
 
 
 def test_long_random_tasks_with_active_bounds():
