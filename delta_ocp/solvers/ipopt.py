@@ -40,7 +40,8 @@ class IPOPTOptions:
         Extra initial time vectors (e.g. a PSO result), clipped into the bounds.
     n_scaled_samples : int, random shapes of the time vector (from the run's seed), each
         scaled exactly onto the rate limits; the cheapest certified one is the first
-        start (0: none). The upper-bound start runs too when no start certifies.
+        start (0: none). When no start certifies, the old 1 + 3 starts on the
+        first-order exchange run too (they alone can prove INFEASIBLE).
     n_random_starts : int, starts drawn uniformly in the box from the run's seed
     include_upper_start : bool, also start from every t_k at its upper bound
     max_rounds : int, cap on exchange rounds (IPOPT solves) per start; the exchange

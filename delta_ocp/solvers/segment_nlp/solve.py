@@ -380,17 +380,18 @@ def _start_rows(problem: SegmentTimeProblem, starts, options: IpoptOptions) -> n
     return np.concatenate(rows, axis=0)
 
 
-def _fallback_rows(problem: SegmentTimeProblem, start_rows, options: IpoptOptions) -> np.ndarray:
-    """The legacy starts (upper bound + 3 random) not yet run, when the scaled start is on."""
-    if options.n_scaled_samples == 0:
-        return np.zeros((0, problem.n_segments))
-    legacy = replace(options, **LEGACY_STARTS)
-    rows = _start_rows(problem, None, legacy)
-    done = np.clip(start_rows, *problem.time_bounds_s)
-    new = [
-        r for r in rows if not np.any(np.all(done == np.clip(r, *problem.time_bounds_s), axis=1))
-    ]
-    return np.array(new).reshape(-1, problem.n_segments)
+def _fallback_options(options: IpoptOptions) -> IpoptOptions | None:
+    """The old path (upper bound + 3 random starts, first-order exchange), if not this one."""
+    legacy = replace(options, slot_correction=False, **LEGACY_STARTS)
+    return None if legacy == options else legacy
+
+
+def _run_fallback(problem, options: IpoptOptions):
+    """Run the old path's starts on its own NLPs: (start rows, outcomes, errors, nlps)."""
+    rows = _start_rows(problem, None, options)
+    nlps = _LayeredNLPs(problem, options)
+    outcomes, errors = _run_all_starts(problem, nlps, rows, options)
+    return rows, outcomes, errors, nlps
 
 
 def _start_point_outcomes(problem, start_rows, tolerance) -> list[StartOutcome]:
@@ -428,8 +429,14 @@ class _Verdict:
     message: str
 
 
-def _verdict(outcomes: list[StartOutcome], errors: list[str], n_starts: int) -> _Verdict:
-    """Certified beats everything; INFEASIBLE needs an infeasible relaxation."""
+def _verdict(
+    outcomes: list[StartOutcome], errors: list[str], n_starts: int, judges=None
+) -> _Verdict:
+    """Certified beats everything; INFEASIBLE needs an infeasible relaxation.
+
+    ``judges`` (default: all outcomes) are the runs that must all report the relaxation
+    infeasible: the old path's starts when the fast path fell back to it.
+    """
     certified = [o for o in outcomes if o.certified]
     if certified:
         best = min(certified, key=lambda o: o.best.total_s)
@@ -447,7 +454,7 @@ def _verdict(outcomes: list[StartOutcome], errors: list[str], n_starts: int) -> 
         )
     least = min(outcomes, key=lambda o: o.best.violation)
     statuses = sorted({o.return_status for o in outcomes})
-    if all(o.relaxation_infeasible for o in outcomes):
+    if all(o.relaxation_infeasible for o in (outcomes if judges is None else judges)):
         return _Verdict(
             least,
             SolverStatus.INFEASIBLE,
@@ -489,8 +496,9 @@ def solve_ipopt(
         Starts drawn uniformly in the time box with ``numpy.random.default_rng(seed)``.
     seed : int or None, default 0
     include_upper_start : bool, default False
-        Also start from every t_k at its upper bound. It runs anyway, after the
-        others, when no other start certifies (so INFEASIBLE always includes it).
+        Also start from every t_k at its upper bound. When no start certifies, the
+        old path (``LEGACY_STARTS`` on the first-order exchange) runs too, and only
+        its four starts can make the verdict INFEASIBLE.
     n_scaled_samples : int, default 256
         Random shapes of the time vector (``default_rng([seed, 1])``), each scaled
         exactly onto the rate limits (:mod:`.starts`); the cheapest certified one is
@@ -545,16 +553,19 @@ def solve_ipopt(
     start_rows = _start_rows(problem, starts, options)
     nlps = _LayeredNLPs(problem, options)
     outcomes, errors = _run_all_starts(problem, nlps, start_rows, options)
-    fallback = _fallback_rows(problem, start_rows, options)
-    if fallback.size and not any(o.certified for o in outcomes):
-        # Nothing certified (or the relaxation reported infeasible): run the legacy
-        # starts too before any verdict, so INFEASIBLE needs at least the agreement of
-        # the four starts it needed before the scaled start.
-        start_rows = np.concatenate([start_rows, fallback], axis=0)
-        more, more_errors = _run_all_starts(problem, nlps, fallback, options)
-        outcomes, errors = outcomes + more, errors + more_errors
+    judges, build_time_s = outcomes, nlps.build_time_s
+    fallback = _fallback_options(options)
+    if fallback is not None and not any(o.certified for o in outcomes):
+        # Nothing certified: run the old path too before any verdict. It may certify
+        # where the fast path did not, and INFEASIBLE is then judged, as before, by its
+        # four starts on the first-order NLP (whose infeasibility detection was tested;
+        # the corrected rows are a relaxation too, but more nonlinear for IPOPT).
+        rows, judges, more_errors, old_nlps = _run_fallback(problem, fallback)
+        start_rows = np.concatenate([start_rows, rows], axis=0)
+        outcomes, errors = outcomes + judges, errors + more_errors
+        build_time_s += old_nlps.build_time_s
     outcomes += _start_point_outcomes(problem, start_rows, options.tolerance)
-    verdict = _verdict(outcomes, errors, int(start_rows.shape[0]))
+    verdict = _verdict(outcomes, errors, int(start_rows.shape[0]), judges)
     info = {
         "return_status": verdict.best.return_status if verdict.best else "exception",
         "return_statuses": [o.return_status for o in outcomes],
@@ -562,9 +573,9 @@ def solve_ipopt(
         "violation_before_scale": verdict.best.best.violation if verdict.best else np.nan,
         "relaxation_infeasible": [o.relaxation_infeasible for o in outcomes],
         "rounds": [o.rounds for o in outcomes],
-        "build_time_s": nlps.build_time_s,
-        "built_now": nlps.built_now,
-        "nlp": "built" if nlps.built_now else "cached",
+        "build_time_s": build_time_s,
+        "built_now": build_time_s > 0.0,
+        "nlp": "built" if build_time_s > 0.0 else "cached",
         "n_starts": int(start_rows.shape[0]),
         "n_variables": problem.n_segments + nlps(1).n_equalities,
         "n_constraints": nlps.largest.n_constraints,
