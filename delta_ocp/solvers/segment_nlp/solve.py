@@ -18,8 +18,14 @@ as it is. Scaling stays as the fallback for a loop stopped by its round cap, now
 with a partial variant that stretches only the segments below their upper bound
 (re-checked exactly).
 
+Starts: by default one, the cheapest of 256 exactly scaled random shapes
+(:mod:`.starts`), near the optimum; with the slot rows following the peak
+(``slot_correction``) its exchange takes one or two rounds. When no start certifies,
+the old path (``LEGACY_STARTS``: upper bounds + 3 random starts, first-order
+exchange) runs too, and its starts alone make the verdict.
+
 INFEASIBLE is reported only when IPOPT reports the NLP itself infeasible, from a
-cold start, on every start of the multi-start: the NLP constrains finitely many
+cold start, on every start of the (old path's) multi-start: the NLP constrains finitely many
 points of the continuous limits, so it is a relaxation and its infeasibility
 carries over. IPOPT's detection is local (a warm-started round was seen to report a
 feasible relaxation infeasible), hence the cold re-solve and the agreement of all
