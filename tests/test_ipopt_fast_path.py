@@ -116,13 +116,20 @@ def test_corrected_point_stays_in_the_segment(degree, order):
         slot = rng.uniform(1e-9, 1.0 - 1e-9)
         point = float(corrected(coeffs, slot))
         assert 0.0 <= point <= 1.0
-        assert abs(point - slot) <= min(slot, 1.0 - slot, SLOT_WINDOW)
+        window = min(slot, 1.0 - slot, SLOT_WINDOW)
+        assert abs(point - slot) <= window * (1.0 + 1e-12)  # tanh saturates at 1
 
 
-def test_corrected_point_lands_on_a_quadratic_peak():
-    # p(s) = -(s - 0.4)^2 (+ 3 s^3 / 1e9, i.e. nearly quadratic): one Newton step on
-    # p' = 0 from any slot within the window reaches s = 0.4 (hand-derived).
+def test_corrected_point_follows_a_quadratic_peak_to_third_order():
+    # p(s) = -(s - 0.4)^2: the Newton step from slot sigma is exactly 0.4 - sigma, and
+    # the tanh safeguard shortens it to w tanh((0.4 - sigma) / w), w = min(sigma,
+    # 1 - sigma, SLOT_WINDOW) (hand-derived), so the point misses the peak by
+    # |h|^3 / (3 w^2) + O(h^5) for sigma = 0.4 + h: p there is off by O(h^6).
     corrected = _corrected_function(2, 0)
-    coeffs = [-0.16, 0.8, -1.0]  # -(s - 0.4)^2 lowest power first
-    for slot in (0.3, 0.45, 0.5):
-        assert float(corrected(coeffs, slot)) == pytest.approx(0.4, abs=1e-12)
+    coeffs = [-0.16, 0.8, -1.0]  # -(s - 0.4)^2, lowest power first
+    for h in (0.1, -0.1, 0.01, -0.01, 0.001):
+        slot = 0.4 + h
+        window = min(slot, 1.0 - slot, SLOT_WINDOW)
+        point = float(corrected(coeffs, slot))
+        assert point == pytest.approx(slot + window * np.tanh(-h / window), abs=1e-14)
+        assert abs(point - 0.4) <= abs(h) ** 3 / (3.0 * window**2) + 1e-15
