@@ -71,6 +71,12 @@ def _draw_problem(rng, degrees, bounds):
 FIRST_ORDER_UPPER_START = {**LEGACY_STARTS, "n_random_starts": 0, "slot_correction": False}
 
 
+#: The loose solve of the long tasks: the scaled start alone (the default of commit
+#: cfea8e3, with which the 1,000-task run was made), so the tasks do not move with the
+#: default start policy.
+SCALED_START_ONLY = {"n_random_starts": 0, "include_upper_start": False}
+
+
 def long_degrees(seed: int) -> tuple[int, ...]:
     """4-3-...-3-4 with 4 + seed % 13 segments: 4 to 16 segments over 13 seeds."""
     n_segments = 4 + seed % 13
@@ -152,10 +158,11 @@ def _miss(seed: int, effort: ReferenceEffort, active: list, long: bool = False) 
     """Return a description of what went wrong on task ``seed``, or None.
 
     Appends to ``active`` whether a pulled-in bound is active at IPOPT's answer.
-    ``long``: the 4-to-16-segment task of :func:`long_degrees` (loose solve: the default).
+    ``long``: the 4-to-16-segment task of :func:`long_degrees` (loose solve: the scaled
+    start alone).
     """
     if long:
-        problem = random_task(seed, long_degrees(seed), first_solve={})
+        problem = random_task(seed, long_degrees(seed), first_solve=SCALED_START_ONLY)
     else:
         problem = random_task(seed)
     result = solve_ipopt(problem, seed=seed)
@@ -223,6 +230,12 @@ LONG = ReferenceEffort(pso_seeds=1, random_starts=2, scaled_samples=4096)
 def test_long_random_tasks_with_active_bounds():
     """Two of the 4-to-16-segment tasks (4 and 5 segments) in the default run."""
     _run([20_007, 20_008], LONG, long=True)
+
+
+def test_long_task_where_the_scaled_start_alone_misses():
+    # 9 segments: the scaled start alone ends at 1.7304 s, a local optimum 6.7 % above
+    # the 1.6224 s the other starts (and the reference) reach; the default runs them all.
+    _run([20_337], LONG, long=True)
 
 
 @pytest.mark.slow

@@ -55,8 +55,8 @@ class IPOPTOptions:
 
     starts: tuple[tuple[float, ...], ...] | None = None
     n_scaled_samples: int = DEFAULT_SCALED_SAMPLES
-    n_random_starts: int = 0
-    include_upper_start: bool = False
+    n_random_starts: int = 3
+    include_upper_start: bool = True
     max_rounds: int = 30
     n_grid_intervals: int = 7
     n_slot_layers: int = 30

@@ -18,11 +18,13 @@ as it is. Scaling stays as the fallback for a loop stopped by its round cap, now
 with a partial variant that stretches only the segments below their upper bound
 (re-checked exactly).
 
-Starts: by default one, the cheapest of 256 exactly scaled random shapes
-(:mod:`.starts`), near the optimum; with the slot rows following the peak
-(``slot_correction``) its exchange takes one or two rounds. When no start certifies,
-the old path (``LEGACY_STARTS``: upper bounds + 3 random starts, first-order
-exchange) runs too, and its starts alone make the verdict.
+Starts: the cheapest of 256 exactly scaled random shapes (:mod:`.starts`), near the
+optimum, then the upper bounds and 3 random points as before; with the slot rows
+following the peak (``slot_correction``) each exchange takes one or two rounds. The
+scaled start alone is not enough: on a 9-segment random task it ended in a local
+optimum 6.7 % above the one the other starts find (test_ipopt_random_tasks, 20337).
+When no start certifies, the old path (``LEGACY_STARTS``: upper bounds + 3 random
+starts, first-order exchange) runs too, and its starts alone make the verdict.
 
 INFEASIBLE is reported only when IPOPT reports the NLP itself infeasible, from a
 cold start, on every start of the (old path's) multi-start: the NLP constrains finitely many
@@ -84,9 +86,9 @@ _SOLVED_STATUSES = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
 class IpoptOptions:
     """The validated keyword options of :func:`solve_ipopt` (see there)."""
 
-    n_random_starts: int = 0
+    n_random_starts: int = 3
     seed: int | None = 0
-    include_upper_start: bool = False
+    include_upper_start: bool = True
     n_scaled_samples: int = DEFAULT_SCALED_SAMPLES
     max_rounds: int = DEFAULT_SLOT_LAYERS
     tolerance: float = FEASIBILITY_TOLERANCE
@@ -481,9 +483,9 @@ def solve_ipopt(
     problem: SegmentTimeProblem,
     *,
     starts=None,
-    n_random_starts: int = 0,
+    n_random_starts: int = 3,
     seed: int | None = 0,
-    include_upper_start: bool = False,
+    include_upper_start: bool = True,
     n_scaled_samples: int = DEFAULT_SCALED_SAMPLES,
     max_rounds: int = DEFAULT_SLOT_LAYERS,
     tolerance: float = FEASIBILITY_TOLERANCE,
@@ -498,10 +500,10 @@ def solve_ipopt(
     problem : SegmentTimeProblem
     starts : array_like (k, n) or (n,), optional
         Extra initial times (e.g. a PSO result), clipped into the bounds.
-    n_random_starts : int, default 0
+    n_random_starts : int, default 3
         Starts drawn uniformly in the time box with ``numpy.random.default_rng(seed)``.
     seed : int or None, default 0
-    include_upper_start : bool, default False
+    include_upper_start : bool, default True
         Also start from every t_k at its upper bound. When no start certifies, the
         old path (``LEGACY_STARTS`` on the first-order exchange) runs too, and only
         its four starts can make the verdict INFEASIBLE.
