@@ -2,13 +2,14 @@
 
 Run: python benchmarks/bench_ipopt.py [--repeats 3] [--segments 4 6 8 12 16] [--tasks 2]
 
-"new" is today's default: the first start is the cheapest of 256 exactly scaled random
-shapes and the slot rows follow the peak (``slot_correction``); "old" is the policy
-before it (``LEGACY_STARTS``: upper bounds + 3 random starts, first-order exchange).
-For each problem it prints the build time of the NLPs the first solve needed (every
-slot-layer capacity; new and old are separate builds), then the median wall time over
-the repeats of: new default, new single upper-bound start, old default, old single
-upper-bound start, with the certified totals and the relative gap new - old.
+"new" is today's default: the cheapest of 256 exactly scaled random shapes, then the
+upper bounds and 3 random starts, the slot rows following the peak (``slot_correction``);
+"new scaled alone" is that first start only (fast, but it missed a 9-segment task by
+6.7 %: a local optimum); "old" is the policy before it (``LEGACY_STARTS``: upper
+bounds + 3 random starts, first-order exchange). For each problem it prints the build
+time of the NLPs the first solve needed (every slot-layer capacity; new and old are
+separate builds), then the median wall time over the repeats of each policy, with the
+certified totals and the relative gap new - old.
 
 The problems: the paper's four cases, then for each segment count random reachable
 tasks (forward kinematics of random joint angles, 4-3-...-3-4, random velocity limits
@@ -37,6 +38,7 @@ PAPER_CASES = {
 
 POLICIES = {
     "new default": {},
+    "new scaled alone": {"n_random_starts": 0, "include_upper_start": False},
     "new single (upper)": {"n_scaled_samples": 0, "include_upper_start": True},
     "old default (1+3)": {**LEGACY_STARTS, "slot_correction": False},
     "old single (upper)": {**LEGACY_STARTS, "n_random_starts": 0, "slot_correction": False},
