@@ -373,7 +373,7 @@ def test_caller_start_and_seed_reproducible():
     np.testing.assert_array_equal(one.history["start_s"], two.history["start_s"])
     np.testing.assert_array_equal(one.history["start_s"][-1], PAPER_BEST_S)
     assert one.fun == two.fun
-    assert one.info["n_starts"] == 4
+    assert one.info["n_starts"] == 5  # scaled, upper bounds, 2 random, the caller's
     assert one.nit > 0 and one.nfev > 0
 
 
