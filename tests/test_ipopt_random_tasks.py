@@ -19,7 +19,10 @@ IPOPT more than 1e-7 relative above the reference, IPOPT not certifying a task t
 reference solves.
 
 The default run takes the first ``DEFAULT_TASKS`` seeds; ``pytest -m slow`` runs 500
-and 2,000 more. ``DELTA_OCP_TASK_SHARD=i/k`` runs every k-th task from i (to split a
+and 2,000 more. The long tasks (``long_degrees``: 4-3-...-3-4 with 4 to 16 segments)
+run two in the default run plus task 20337, and 1,000 slow ones (seeds 20000-20999):
+with the scaled start alone as the policy, that run had 1 miss (20337).
+``DELTA_OCP_TASK_SHARD=i/k`` runs every k-th task from i (to split a
 slow run over processes); ``DELTA_OCP_TASK_LOG=path`` appends one line per task.
 """
 
