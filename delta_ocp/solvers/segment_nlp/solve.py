@@ -18,8 +18,16 @@ as it is. Scaling stays as the fallback for a loop stopped by its round cap, now
 with a partial variant that stretches only the segments below their upper bound
 (re-checked exactly).
 
+Starts: the cheapest of 256 exactly scaled random shapes (:mod:`.starts`), near the
+optimum, then the upper bounds and 3 random points as before; with the slot rows
+following the peak (``slot_correction``) each exchange takes one or two rounds. The
+scaled start alone is not enough: on a 9-segment random task it ended in a local
+optimum 6.7 % above the one the other starts find (test_ipopt_random_tasks, 20337).
+When no start certifies, the old path (``LEGACY_STARTS``: upper bounds + 3 random
+starts, first-order exchange) runs too, and its starts alone make the verdict.
+
 INFEASIBLE is reported only when IPOPT reports the NLP itself infeasible, from a
-cold start, on every start of the multi-start: the NLP constrains finitely many
+cold start, on every start of the (old path's) multi-start: the NLP constrains finitely many
 points of the continuous limits, so it is a relaxation and its infeasibility
 carries over. IPOPT's detection is local (a warm-started round was seen to report a
 feasible relaxation infeasible), hence the cold re-solve and the agreement of all
@@ -33,7 +41,7 @@ import logging
 import math
 import numbers
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -50,10 +58,25 @@ from .build import (
     SegmentTimeNLP,
     cached_segment_time_nlp,
 )
+from .starts import DEFAULT_SCALED_SAMPLES, scaled_sample_starts
 
-__all__ = ["Candidate", "IpoptOptions", "StartOutcome", "certify_by_scaling", "solve_ipopt"]
+__all__ = [
+    "LEGACY_STARTS",
+    "Candidate",
+    "IpoptOptions",
+    "StartOutcome",
+    "certify_by_scaling",
+    "solve_ipopt",
+]
 
 logger = logging.getLogger(__name__)
+
+#: The start policy before the scaled start (1 + 3 starts, each from a point far from
+#: the optimum): about 4x to 10x slower, kept for benchmarks and as a cross-check.
+LEGACY_STARTS = {"n_scaled_samples": 0, "n_random_starts": 3, "include_upper_start": True}
+
+#: Seed stream of the scaled shapes, apart from the random starts' (which stay as before).
+_SAMPLE_STREAM = 1
 
 _INFEASIBLE_STATUSES = frozenset({"Infeasible_Problem_Detected"})
 _SOLVED_STATUSES = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
@@ -66,20 +89,21 @@ class IpoptOptions:
     n_random_starts: int = 3
     seed: int | None = 0
     include_upper_start: bool = True
+    n_scaled_samples: int = DEFAULT_SCALED_SAMPLES
     max_rounds: int = DEFAULT_SLOT_LAYERS
     tolerance: float = FEASIBILITY_TOLERANCE
     n_grid_intervals: int = DEFAULT_GRID_INTERVALS
     n_slot_layers: int = DEFAULT_SLOT_LAYERS
+    slot_correction: bool = True
 
     def __post_init__(self) -> None:
         for name, (low, high) in INTEGER_RANGES.items():
             value = getattr(self, name)
             if not _is_int(value) or not low <= value <= high:
                 raise DeltaOCPError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
-        if not isinstance(self.include_upper_start, bool | np.bool_):
-            raise DeltaOCPError(
-                f"include_upper_start must be True or False, got {self.include_upper_start!r}"
-            )
+        for name in ("include_upper_start", "slot_correction"):
+            if not isinstance(getattr(self, name), bool | np.bool_):
+                raise DeltaOCPError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if self.seed is not None and not (_is_int(self.seed) and self.seed >= 0):
             raise DeltaOCPError(f"seed must be None or an integer >= 0, got {self.seed!r}")
         value = self.tolerance
@@ -177,6 +201,7 @@ class _LayeredNLPs:
             int(problem.knots_rad.shape[1]),
             int(options.n_grid_intervals),
         )
+        self.slot_correction = bool(options.slot_correction)
         self.max_layers = int(options.n_slot_layers)
         self.built: dict[int, SegmentTimeNLP] = {}
         self.build_time_s = 0.0
@@ -189,7 +214,9 @@ class _LayeredNLPs:
         if capacity not in self.built:
             misses = cached_segment_time_nlp.cache_info().misses
             start = time.perf_counter()
-            self.built[capacity] = cached_segment_time_nlp(*self.key, capacity)
+            self.built[capacity] = cached_segment_time_nlp(
+                *self.key, capacity, self.slot_correction
+            )
             if cached_segment_time_nlp.cache_info().misses > misses:
                 self.build_time_s += time.perf_counter() - start
         return self.built[capacity]
@@ -325,10 +352,19 @@ def _run_start(problem, nlps: _LayeredNLPs, start_s, options: IpoptOptions) -> S
     )
 
 
+def _upper_start(problem: SegmentTimeProblem) -> np.ndarray:
+    return np.full((1, problem.n_segments), problem.time_bounds_s[1])
+
+
 def _start_rows(problem: SegmentTimeProblem, starts, options: IpoptOptions) -> np.ndarray:
     n = problem.n_segments
     lower, upper = problem.time_bounds_s
     rows = []
+    if options.n_scaled_samples > 0:
+        rng = np.random.default_rng(
+            None if options.seed is None else [options.seed, _SAMPLE_STREAM]
+        )
+        rows.append(scaled_sample_starts(problem, rng, options.n_scaled_samples, options.tolerance))
     if options.include_upper_start:
         rows.append(np.full((1, n), upper))
     if options.n_random_starts > 0:
@@ -341,9 +377,29 @@ def _start_rows(problem: SegmentTimeProblem, starts, options: IpoptOptions) -> n
                 f"starts must have shape (k, {n}) and be finite, got shape {supplied.shape}"
             )
         rows.append(supplied)
+    rows = [r for r in rows if r.size]
+    if not rows and options.n_scaled_samples > 0:  # no scaled shape certified: the fallback
+        rows.append(_upper_start(problem))
     if not rows:
-        raise DeltaOCPError("no start: include_upper_start=False, n_random_starts=0, starts=None")
+        raise DeltaOCPError(
+            "no start: n_scaled_samples=0, include_upper_start=False, n_random_starts=0, "
+            "starts=None"
+        )
     return np.concatenate(rows, axis=0)
+
+
+def _fallback_options(options: IpoptOptions) -> IpoptOptions | None:
+    """The old path (upper bound + 3 random starts, first-order exchange), if not this one."""
+    legacy = replace(options, slot_correction=False, **LEGACY_STARTS)
+    return None if legacy == options else legacy
+
+
+def _run_fallback(problem, options: IpoptOptions):
+    """Run the old path's starts on its own NLPs: (start rows, outcomes, errors, nlps)."""
+    rows = _start_rows(problem, None, options)
+    nlps = _LayeredNLPs(problem, options)
+    outcomes, errors = _run_all_starts(problem, nlps, rows, options)
+    return rows, outcomes, errors, nlps
 
 
 def _start_point_outcomes(problem, start_rows, tolerance) -> list[StartOutcome]:
@@ -381,8 +437,14 @@ class _Verdict:
     message: str
 
 
-def _verdict(outcomes: list[StartOutcome], errors: list[str], n_starts: int) -> _Verdict:
-    """Certified beats everything; INFEASIBLE needs an infeasible relaxation."""
+def _verdict(
+    outcomes: list[StartOutcome], errors: list[str], n_starts: int, judges=None
+) -> _Verdict:
+    """Certified beats everything; INFEASIBLE needs an infeasible relaxation.
+
+    ``judges`` (default: all outcomes) are the runs that must all report the relaxation
+    infeasible: the old path's starts when the fast path fell back to it.
+    """
     certified = [o for o in outcomes if o.certified]
     if certified:
         best = min(certified, key=lambda o: o.best.total_s)
@@ -400,7 +462,7 @@ def _verdict(outcomes: list[StartOutcome], errors: list[str], n_starts: int) -> 
         )
     least = min(outcomes, key=lambda o: o.best.violation)
     statuses = sorted({o.return_status for o in outcomes})
-    if all(o.relaxation_infeasible for o in outcomes):
+    if all(o.relaxation_infeasible for o in (outcomes if judges is None else judges)):
         return _Verdict(
             least,
             SolverStatus.INFEASIBLE,
@@ -424,10 +486,12 @@ def solve_ipopt(
     n_random_starts: int = 3,
     seed: int | None = 0,
     include_upper_start: bool = True,
+    n_scaled_samples: int = DEFAULT_SCALED_SAMPLES,
     max_rounds: int = DEFAULT_SLOT_LAYERS,
     tolerance: float = FEASIBILITY_TOLERANCE,
     n_grid_intervals: int = DEFAULT_GRID_INTERVALS,
     n_slot_layers: int = DEFAULT_SLOT_LAYERS,
+    slot_correction: bool = True,
 ) -> OptimizationResult:
     """Return the best certified IPOPT solution over the starts, as an OptimizationResult.
 
@@ -440,7 +504,13 @@ def solve_ipopt(
         Starts drawn uniformly in the time box with ``numpy.random.default_rng(seed)``.
     seed : int or None, default 0
     include_upper_start : bool, default True
-        Also start from every t_k at its upper bound.
+        Also start from every t_k at its upper bound. When no start certifies, the
+        old path (``LEGACY_STARTS`` on the first-order exchange) runs too, and only
+        its four starts can make the verdict INFEASIBLE.
+    n_scaled_samples : int, default 256
+        Random shapes of the time vector (``default_rng([seed, 1])``), each scaled
+        exactly onto the rate limits (:mod:`.starts`); the cheapest certified one is
+        the first start. 0 disables it; ``LEGACY_STARTS`` is the policy before it.
     max_rounds : int, default 30
         Cap on exchange rounds (IPOPT solves) per start.
     tolerance : float, default FEASIBILITY_TOLERANCE (1e-9)
@@ -451,6 +521,10 @@ def solve_ipopt(
         constraint set only grows, so it cannot cycle.
     n_grid_intervals : int, default 7
         Fixed grid s = i / n_grid_intervals per segment.
+    slot_correction : bool, default True
+        Slot rows follow the peak by one safeguarded Newton step in the variables
+        (:func:`.build._corrected_point`), so the exchange needs fewer rounds; False
+        keeps them at the previous iterate's critical points.
 
     Returns
     -------
@@ -476,17 +550,30 @@ def solve_ipopt(
         n_random_starts=n_random_starts,
         seed=seed,
         include_upper_start=include_upper_start,
+        n_scaled_samples=n_scaled_samples,
         max_rounds=max_rounds,
         tolerance=tolerance,
         n_grid_intervals=n_grid_intervals,
         n_slot_layers=n_slot_layers,
+        slot_correction=slot_correction,
     )
     wall_start = time.perf_counter()
     start_rows = _start_rows(problem, starts, options)
     nlps = _LayeredNLPs(problem, options)
     outcomes, errors = _run_all_starts(problem, nlps, start_rows, options)
+    judges, build_time_s = outcomes, nlps.build_time_s
+    fallback = _fallback_options(options)
+    if fallback is not None and not any(o.certified for o in outcomes):
+        # Nothing certified: run the old path too before any verdict. It may certify
+        # where the fast path did not, and INFEASIBLE is then judged, as before, by its
+        # four starts on the first-order NLP (whose infeasibility detection was tested;
+        # the corrected rows are a relaxation too, but more nonlinear for IPOPT).
+        rows, judges, more_errors, old_nlps = _run_fallback(problem, fallback)
+        start_rows = np.concatenate([start_rows, rows], axis=0)
+        outcomes, errors = outcomes + judges, errors + more_errors
+        build_time_s += old_nlps.build_time_s
     outcomes += _start_point_outcomes(problem, start_rows, options.tolerance)
-    verdict = _verdict(outcomes, errors, int(start_rows.shape[0]))
+    verdict = _verdict(outcomes, errors, int(start_rows.shape[0]), judges)
     info = {
         "return_status": verdict.best.return_status if verdict.best else "exception",
         "return_statuses": [o.return_status for o in outcomes],
@@ -494,9 +581,9 @@ def solve_ipopt(
         "violation_before_scale": verdict.best.best.violation if verdict.best else np.nan,
         "relaxation_infeasible": [o.relaxation_infeasible for o in outcomes],
         "rounds": [o.rounds for o in outcomes],
-        "build_time_s": nlps.build_time_s,
-        "built_now": nlps.built_now,
-        "nlp": "built" if nlps.built_now else "cached",
+        "build_time_s": build_time_s,
+        "built_now": build_time_s > 0.0,
+        "nlp": "built" if build_time_s > 0.0 else "cached",
         "n_starts": int(start_rows.shape[0]),
         "n_variables": problem.n_segments + nlps(1).n_equalities,
         "n_constraints": nlps.largest.n_constraints,
