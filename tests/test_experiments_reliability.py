@@ -28,6 +28,7 @@ from experiments.cli import main
 from experiments.config import ConfigError, load_config
 from experiments.record import RunRecord
 from experiments.runner import LOCK_FILE, run_experiment
+from experiments.runner import execute_batch as _EXECUTE_BATCH
 from experiments.store import RunStore, read_runs
 
 LONG_CASES, LONG_SEEDS_PER_CASE = 8, 5
@@ -164,11 +165,11 @@ def test_pool_initializer_ties_the_worker_to_its_parent(monkeypatch):
 
 def _worker_dies_on_seed_one(batch):
     """execute_batch, except that the worker given seed 1 dies as if out of memory."""
-    from experiments.runner import execute_batch
-
     if any(spec.seed == 1 for spec in batch.specs):
         os._exit(137)
-    return execute_batch(batch)
+    # The original, bound at import: a forked worker sees the patched module attribute,
+    # and looking it up there would call this function again (RecursionError).
+    return _EXECUTE_BATCH(batch)
 
 
 def test_a_dying_worker_is_one_line_and_keeps_the_rows(tmp_path, monkeypatch, capsys):
