@@ -26,7 +26,14 @@ import pandas as pd
 from .store import RUNS_FILE
 from .sweep_config import SweepConfig
 
-__all__ = ["TAUS", "load_runs", "performance_profile", "summary_tables", "write_report"]
+__all__ = [
+    "TAUS",
+    "bound_solver_names",
+    "load_runs",
+    "performance_profile",
+    "summary_tables",
+    "write_report",
+]
 
 SUMMARY_FILE = "summary.csv"
 BY_SEGMENTS_FILE = "by_segments.csv"
@@ -51,16 +58,30 @@ _COLUMNS = [
 ]
 
 
-def load_runs(out_dir: Path) -> pd.DataFrame:
-    """runs.csv's report columns; ``ratio`` = t / the case's best certified t (inf: failed)."""
+def load_runs(out_dir: Path, bound_solvers: frozenset[str] = frozenset()) -> pd.DataFrame:
+    """runs.csv's report columns; ``ratio`` = t / the case's best certified t (inf: failed).
+
+    ``bound_solvers`` name the sweep's free-time optimal-control runs (registry ``ocp``):
+    they answer another question (any motion, not a spline through the key points), so
+    the best is taken over the other solvers, and ``over_ocp`` = t / the case's certified
+    OCP time (NaN without one) says how far each answer is from that bound.
+    """
     runs = pd.read_csv(Path(out_dir) / RUNS_FILE, usecols=_COLUMNS)
     runs["feasible"] = runs["feasible"].astype(str).str.lower() == "true"
     certified = runs["total_time_s"].where(runs["feasible"])
-    runs["best_s"] = certified.groupby(runs["case"]).transform("min")
+    is_bound = runs["solver"].isin(bound_solvers)
+    runs["best_s"] = certified.where(~is_bound).groupby(runs["case"]).transform("min")
     ratio = certified / runs["best_s"]
     runs["ratio"] = ratio.where(runs["feasible"], np.inf)
     runs["gap"] = runs["ratio"] - 1.0
+    ocp_s = certified.where(is_bound).groupby(runs["case"]).transform("min")
+    runs["over_ocp"] = certified / ocp_s
     return runs
+
+
+def bound_solver_names(config: SweepConfig) -> frozenset[str]:
+    """The names of the sweep's solvers that compute the free-time OCP bound."""
+    return frozenset(s.name for s in config.solvers if s.solver == "ocp")
 
 
 def performance_profile(ratios: np.ndarray, taus: np.ndarray = TAUS) -> np.ndarray:
@@ -92,6 +113,8 @@ def summary_tables(config: SweepConfig, runs: pd.DataFrame) -> tuple[pd.DataFram
                 "gap_p90_pct": _quantile(gaps, 0.9),
                 "gap_max_pct": float(gaps.max()) if len(gaps) else np.nan,
                 "within_1pct_rate": float((part["ratio"] <= 1.01).mean()) if len(part) else np.nan,
+                "median_over_ocp": _quantile(part.loc[part["feasible"], "over_ocp"].dropna(), 0.5),
+                "max_over_ocp": float(part.loc[part["feasible"], "over_ocp"].max()),
                 "median_wall_time_s": _quantile(part["wall_time_s"], 0.5),
                 "p90_wall_time_s": _quantile(part["wall_time_s"], 0.9),
                 "total_wall_time_s": float(part["wall_time_s"].sum()),
@@ -141,20 +164,24 @@ def _report_text(config: SweepConfig, summary: pd.DataFrame, redraws: dict) -> s
         f"out of reach or range, {redraws['joint_range']} motions leaving the joint range, "
         f"{redraws['limits']} over the limits at the upper time bounds.",
         "",
-        "| solver | certified | gap median | gap p90 | gap max | within 1 % | median wall |",
-        "|---|---|---|---|---|---|---|",
+        "| solver | certified | gap median | gap p90 | gap max | within 1 % | median wall "
+        "| median over OCP | max over OCP |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for _, row in summary.iterrows():
         lines.append(
             f"| {row['label']} | {row['certified']}/{row['runs']} | "
             f"{row['gap_median_pct']:.3f} % | {row['gap_p90_pct']:.3f} % | "
             f"{row['gap_max_pct']:.3f} % | {100 * row['within_1pct_rate']:.1f} % | "
-            f"{row['median_wall_time_s']:.3f} s |"
+            f"{row['median_wall_time_s']:.3f} s | {row['median_over_ocp']:.4f} | "
+            f"{row['max_over_ocp']:.4f} |"
         )
     lines += [
         "",
-        "Gap: certified total time over the best certified time of the case (every solver, "
-        "every seed). Plots in `plots/`.",
+        "Gap: certified total time over the best certified time of the case (every solver "
+        "but the OCP bound, every seed). Over OCP: certified total time over the case's "
+        "certified free-time optimal-control time (nan: no `ocp` solver in the sweep). "
+        "Plots in `plots/`.",
         "",
     ]
     return "\n".join(lines)
@@ -163,7 +190,7 @@ def _report_text(config: SweepConfig, summary: pd.DataFrame, redraws: dict) -> s
 def write_report(config: SweepConfig, out_dir: Path, *, plots: bool = True) -> None:
     """Write summary.csv, by_segments.csv, report.md and (``plots``) the figures."""
     out_dir = Path(out_dir)
-    runs = load_runs(out_dir)
+    runs = load_runs(out_dir, bound_solver_names(config))
     summary, by_segments = summary_tables(config, runs)
     summary.to_csv(out_dir / SUMMARY_FILE, index=False, float_format="%.6g")
     by_segments.to_csv(out_dir / BY_SEGMENTS_FILE, index=False, float_format="%.6g")

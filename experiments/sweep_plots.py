@@ -23,6 +23,8 @@ def _save(fig, path: Path) -> None:
 def _profile_figure(config, runs, path: Path) -> None:
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     for solver in config.solvers:
+        if solver.solver == "ocp":  # a bound on every spline, not a competitor in the profile
+            continue
         ratios = runs.loc[runs["solver"] == solver.name, "ratio"].to_numpy()
         ax.step(TAUS, performance_profile(ratios), where="post", label=solver.label)
     ax.set_xlabel("τ (time within τ × the best certified time of the task)")

@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 
+import numpy as np
 import pandas as pd
 import pytest
 from sweep_faults import register_fault_solvers
@@ -357,3 +358,48 @@ def test_resume_drops_a_torn_last_line_and_refuses_a_foreign_row(tmp_path, capsy
     assert main(["sweep", str(config), "--out", str(foreign), "--resume"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "is not unit 0 of this sweep" in err
+
+
+def test_the_ocp_bound_is_not_the_best_and_gives_over_ocp_by_hand(tmp_path):
+    import numpy as np
+
+    from experiments.profiles import load_runs
+
+    # On "a" the OCP bound (1.6) is below every spline; the best spline is x's 2.0.
+    header = "case,solver,seed,task,geometry,n_segments,total_time_s,feasible,status,wall_time_s,"
+    header += "attempts,redraws_key_points,redraws_joint_range,redraws_limits\n"
+    lines = [
+        "a,x,0,0,g,4,2.0,true,success,0.1,1,0,0,0",
+        "a,z,0,0,g,4,2.2,true,success,0.1,1,0,0,0",
+        "a,ocp,0,0,g,4,1.6,true,success,0.5,1,0,0,0",
+        "b,x,0,1,g,5,3.0,true,success,0.1,1,0,0,0",
+        "b,ocp,0,1,g,5,,false,not_certified,0.5,1,0,0,0",
+    ]
+    (tmp_path / "runs.csv").write_text(header + "\n".join(lines) + "\n")
+    runs = load_runs(tmp_path, frozenset({"ocp"})).set_index(["case", "solver"])
+    assert runs.loc[("a", "x"), "gap"] == 0.0
+    assert runs.loc[("a", "z"), "gap"] == pytest.approx(0.1)
+    assert runs.loc[("a", "x"), "over_ocp"] == pytest.approx(1.25)
+    assert runs.loc[("a", "z"), "over_ocp"] == pytest.approx(1.375)
+    assert np.isnan(runs.loc[("b", "x"), "over_ocp"])  # no certified bound on "b"
+    plain = load_runs(tmp_path).set_index(["case", "solver"])  # without the bound's name
+    assert plain.loc[("a", "x"), "gap"] == pytest.approx(0.25)
+
+
+@pytest.mark.parametrize("name", ["sweep", "sweep_ocp"])
+def test_shipped_sweep_configs_are_valid(name):
+    from experiments.cli import default_config_text
+
+    config = parse_sweep_config(default_config_text(name))
+    assert config.name == name and config.n_tasks >= 200
+
+
+def test_the_ocp_sweep_draws_the_first_tasks_of_the_main_sweep():
+    from experiments.cli import default_config_text
+
+    main_sweep = parse_sweep_config(default_config_text("sweep"))
+    ocp_sweep = parse_sweep_config(default_config_text("sweep_ocp"))
+    assert [s.solver for s in ocp_sweep.solvers if s.solver == "ocp"] == ["ocp"]
+    for index in (0, 1, 199):
+        a, b = main_sweep.task(index, 0), ocp_sweep.task(index, 0)
+        np.testing.assert_array_equal(a.key_points_mm, b.key_points_mm)
