@@ -14,6 +14,7 @@ motion against the numeric IK of those points (``RawSolution.key_points_mm``), a
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -120,19 +121,9 @@ def solve(problem: SegmentTimeProblem, options: IPOPTFreeOptions, seed: int) -> 
             f"degrees {'-'.join(map(str, degrees))} need {len(degrees) + 1} key points, "
             f"the task has {problem.n_segments + 1}"
         )
-    settings = ExtendedSettings(
-        degrees=degrees,
-        via_box_mm=options.via_box_mm,
-        lift_range_mm=options.lift_range_mm,
-        impose_clearance=options.impose_clearance,
-        n_random_starts=options.n_random_starts,
-        include_upper_start=options.include_upper_start,
-        include_square_start=options.include_square_start,
-        max_rounds=options.max_rounds,
-        n_grid_intervals=options.n_grid_intervals,
-        n_clearance_points=options.n_clearance_points,
-        seed=seed,
-    )
+    # The options are the settings' fields but the seed; the task's family when unset.
+    fields = {f.name: getattr(options, f.name) for f in dataclasses.fields(options)}
+    settings = ExtendedSettings(**(fields | {"degrees": degrees, "seed": seed}))
     answer = solve_extended(problem, settings)
     info = {
         "degrees": "-".join(map(str, degrees)),

@@ -134,6 +134,18 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+#: What a solver may raise for a bad numerical outcome: a SOLVER_ERROR result, not a crash.
+SOLVER_FAILURES = (ArithmeticError, RuntimeError, ValueError, np.linalg.LinAlgError)
+
+
+def _available_options(spec: SolverSpec, options):
+    """The validated options of ``spec``; SolverUnavailableError if its extra is missing."""
+    missing = spec.missing_dependency()
+    if missing:
+        raise SolverUnavailableError(missing)
+    return spec.options(options)
+
+
 def solve(
     problem: SegmentTimeProblem, solver: str, *, seed: int = 0, options=None
 ) -> OptimizationResult:
@@ -145,14 +157,11 @@ def solve(
     while solving gives a result with status SOLVER_ERROR, never an exception.
     """
     spec = solver_spec(solver)
-    missing = spec.missing_dependency()
-    if missing:
-        raise SolverUnavailableError(missing)
-    validated = spec.options(options)
+    validated = _available_options(spec, options)
     start = time.perf_counter()
     try:
         raw = spec.solve(problem, validated, seed)
-    except (ArithmeticError, RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
+    except SOLVER_FAILURES as exc:
         raw = RawSolution.failure(f"{type(exc).__name__}: {exc}")
     wall_time_s = time.perf_counter() - start
     return certified_result(problem, raw, solver=spec.name, seed=seed, wall_time_s=wall_time_s)
@@ -172,14 +181,11 @@ def solve_seeds(
     seeds = list(seeds)
     if spec.solve_seeds is None:
         return [solve(problem, solver, seed=seed, options=options) for seed in seeds]
-    missing = spec.missing_dependency()
-    if missing:
-        raise SolverUnavailableError(missing)
-    validated = spec.options(options)
+    validated = _available_options(spec, options)
     start = time.perf_counter()
     try:
         raws = spec.solve_seeds(problem, validated, seeds)
-    except (ArithmeticError, RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
+    except SOLVER_FAILURES as exc:
         raws = [RawSolution.failure(f"{type(exc).__name__}: {exc}")] * len(seeds)
     share_s = (time.perf_counter() - start) / max(len(seeds), 1)
     return [
