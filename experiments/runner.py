@@ -243,15 +243,21 @@ def _progress(total: int, enabled: bool, file=None):
     )
 
 
-def _check_resumable(config: ExperimentConfig, out_dir: Path) -> None:
+def previous_config(out_dir: Path) -> dict | None:
+    """The config the run in ``out_dir`` started with (its copy), or None if it has none."""
     copy = out_dir / CONFIG_COPY
     if not copy.exists():
-        return
+        return None
     try:
-        previous = tomllib.loads(copy.read_text(encoding="utf-8"))
+        return tomllib.loads(copy.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"--resume: {copy} is not valid TOML: {exc}") from exc
-    if previous != tomllib.loads(config.source_text):
+
+
+def _check_resumable(config: ExperimentConfig, out_dir: Path) -> None:
+    previous = previous_config(out_dir)
+    copy = out_dir / CONFIG_COPY
+    if previous is not None and previous != tomllib.loads(config.source_text):
         raise ConfigError(
             f"--resume: the config differs from the one the run in {out_dir} started with "
             f"({copy}); run without --resume to start afresh"

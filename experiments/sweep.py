@@ -44,6 +44,7 @@ from .runner import (
     _progress,
     check_output_folder,
     folder_lock,
+    previous_config,
 )
 from .store import RUNS_FILE, JournalError
 from .sweep_config import SweepConfig
@@ -233,13 +234,10 @@ class _Dispatcher:
 
 def _resume_compatible(config: SweepConfig, out_dir: Path) -> None:
     """A resume may extend ``sweep.tasks``; any other change of the config is an error."""
-    copy = out_dir / CONFIG_COPY
-    if not copy.exists():
+    previous = previous_config(out_dir)
+    if previous is None:
         return
-    try:
-        previous = tomllib.loads(copy.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"--resume: {copy} is not valid TOML: {exc}") from exc
+    copy = out_dir / CONFIG_COPY
     current = tomllib.loads(config.source_text)
     for data in (previous, current):
         if isinstance(data.get("sweep"), dict):
