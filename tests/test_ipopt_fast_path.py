@@ -96,7 +96,8 @@ def test_infeasible_verdict_still_needs_the_legacy_starts():
     assert result.status is SolverStatus.INFEASIBLE
     # Nothing certified, so the old path ran too: its upper bound + 3 random starts
     # (the last four outcomes) all found the first-order relaxation infeasible.
-    assert result.info["n_starts"] == 8  # upper + 3 random (corrected), then the old 4
+    # No scaled or rate shape certifies, so the fast path starts from the upper bounds.
+    assert result.info["n_starts"] == 5  # upper (corrected), then the old 4
     assert all(result.info["relaxation_infeasible"][-4:])
 
 

@@ -14,7 +14,7 @@ from ..problem import SegmentTimeProblem
 from ..result import RawSolution, SolverStatus
 from .options import OptionsError, check_bool, check_int
 from .registry import SolverSpec
-from .segment_nlp.starts import DEFAULT_SCALED_SAMPLES
+from .segment_nlp.starts import DEFAULT_RATE_SHAPES, DEFAULT_SCALED_SAMPLES
 
 __all__ = ["SPEC", "IPOPTOptions"]
 
@@ -25,6 +25,7 @@ INTEGER_RANGES = {
     "max_rounds": (1, 200),
     "n_random_starts": (0, 10_000),
     "n_scaled_samples": (0, 100_000),
+    "n_rate_shapes": (0, 100_000),
     "n_grid_intervals": (1, 200),
     "n_slot_layers": (1, 100),
 }
@@ -42,6 +43,8 @@ class IPOPTOptions:
         scaled exactly onto the rate limits; the cheapest certified one is the first
         start (0: none). When no start certifies, the old 1 + 3 starts on the
         first-order exchange run too (they alone can prove INFEASIBLE).
+    n_rate_shapes : int, shapes from the knots' rises over the rate limits (and jittered
+        copies), scaled the same way; the cheapest is the second start (0: none)
     n_random_starts : int, starts drawn uniformly in the box from the run's seed
     include_upper_start : bool, also start from every t_k at its upper bound
     max_rounds : int, cap on exchange rounds (IPOPT solves) per start; the exchange
@@ -55,8 +58,9 @@ class IPOPTOptions:
 
     starts: tuple[tuple[float, ...], ...] | None = None
     n_scaled_samples: int = DEFAULT_SCALED_SAMPLES
-    n_random_starts: int = 3
-    include_upper_start: bool = True
+    n_rate_shapes: int = DEFAULT_RATE_SHAPES
+    n_random_starts: int = 0
+    include_upper_start: bool = False
     max_rounds: int = 30
     n_grid_intervals: int = 7
     n_slot_layers: int = 30
@@ -69,11 +73,11 @@ class IPOPTOptions:
         for name in ("include_upper_start", "slot_correction"):
             set_(self, name, check_bool(name, getattr(self, name)))
         set_(self, "starts", _check_starts(self.starts))
-        no_start = self.n_scaled_samples == 0 and self.n_random_starts == 0
+        no_start = self.n_scaled_samples == self.n_rate_shapes == self.n_random_starts == 0
         if no_start and self.starts is None and not self.include_upper_start:
             raise OptionsError(
-                "no start: n_scaled_samples = 0, include_upper_start = false, "
-                "n_random_starts = 0 and no starts"
+                "no start: n_scaled_samples = 0, n_rate_shapes = 0, include_upper_start = "
+                "false, n_random_starts = 0 and no starts"
             )
 
 

@@ -58,7 +58,12 @@ from .build import (
     SegmentTimeNLP,
     cached_segment_time_nlp,
 )
-from .starts import DEFAULT_SCALED_SAMPLES, scaled_sample_starts
+from .starts import (
+    DEFAULT_RATE_SHAPES,
+    DEFAULT_SCALED_SAMPLES,
+    rate_shape_starts,
+    scaled_sample_starts,
+)
 
 __all__ = [
     "LEGACY_STARTS",
@@ -73,10 +78,16 @@ logger = logging.getLogger(__name__)
 
 #: The start policy before the scaled start (1 + 3 starts, each from a point far from
 #: the optimum): about 4x to 10x slower, kept for benchmarks and as a cross-check.
-LEGACY_STARTS = {"n_scaled_samples": 0, "n_random_starts": 3, "include_upper_start": True}
+LEGACY_STARTS = {
+    "n_scaled_samples": 0,
+    "n_rate_shapes": 0,
+    "n_random_starts": 3,
+    "include_upper_start": True,
+}
 
-#: Seed stream of the scaled shapes, apart from the random starts' (which stay as before).
+#: Seed streams of the random and the rate shapes, apart from the random starts'.
 _SAMPLE_STREAM = 1
+_RATE_STREAM = 2
 
 _INFEASIBLE_STATUSES = frozenset({"Infeasible_Problem_Detected"})
 _SOLVED_STATUSES = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
@@ -86,10 +97,11 @@ _SOLVED_STATUSES = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
 class IpoptOptions:
     """The validated keyword options of :func:`solve_ipopt` (see there)."""
 
-    n_random_starts: int = 3
+    n_random_starts: int = 0
     seed: int | None = 0
-    include_upper_start: bool = True
+    include_upper_start: bool = False
     n_scaled_samples: int = DEFAULT_SCALED_SAMPLES
+    n_rate_shapes: int = DEFAULT_RATE_SHAPES
     max_rounds: int = DEFAULT_SLOT_LAYERS
     tolerance: float = FEASIBILITY_TOLERANCE
     n_grid_intervals: int = DEFAULT_GRID_INTERVALS
@@ -360,11 +372,13 @@ def _start_rows(problem: SegmentTimeProblem, starts, options: IpoptOptions) -> n
     n = problem.n_segments
     lower, upper = problem.time_bounds_s
     rows = []
-    if options.n_scaled_samples > 0:
-        rng = np.random.default_rng(
-            None if options.seed is None else [options.seed, _SAMPLE_STREAM]
-        )
-        rows.append(scaled_sample_starts(problem, rng, options.n_scaled_samples, options.tolerance))
+    for count, stream, pool in (
+        (options.n_scaled_samples, _SAMPLE_STREAM, scaled_sample_starts),
+        (options.n_rate_shapes, _RATE_STREAM, rate_shape_starts),
+    ):
+        if count > 0:
+            rng = np.random.default_rng(None if options.seed is None else [options.seed, stream])
+            rows.append(pool(problem, rng, count, options.tolerance))
     if options.include_upper_start:
         rows.append(np.full((1, n), upper))
     if options.n_random_starts > 0:
@@ -378,12 +392,12 @@ def _start_rows(problem: SegmentTimeProblem, starts, options: IpoptOptions) -> n
             )
         rows.append(supplied)
     rows = [r for r in rows if r.size]
-    if not rows and options.n_scaled_samples > 0:  # no scaled shape certified: the fallback
+    if not rows and options.n_scaled_samples + options.n_rate_shapes > 0:  # none certified
         rows.append(_upper_start(problem))
     if not rows:
         raise DeltaOCPError(
-            "no start: n_scaled_samples=0, include_upper_start=False, n_random_starts=0, "
-            "starts=None"
+            "no start: n_scaled_samples=0, n_rate_shapes=0, include_upper_start=False, "
+            "n_random_starts=0, starts=None"
         )
     return np.concatenate(rows, axis=0)
 
@@ -483,15 +497,16 @@ def solve_ipopt(
     problem: SegmentTimeProblem,
     *,
     starts=None,
-    n_random_starts: int = 3,
-    seed: int | None = 0,
-    include_upper_start: bool = True,
-    n_scaled_samples: int = DEFAULT_SCALED_SAMPLES,
-    max_rounds: int = DEFAULT_SLOT_LAYERS,
-    tolerance: float = FEASIBILITY_TOLERANCE,
-    n_grid_intervals: int = DEFAULT_GRID_INTERVALS,
-    n_slot_layers: int = DEFAULT_SLOT_LAYERS,
-    slot_correction: bool = True,
+    n_random_starts: int = IpoptOptions.n_random_starts,
+    seed: int | None = IpoptOptions.seed,
+    include_upper_start: bool = IpoptOptions.include_upper_start,
+    n_scaled_samples: int = IpoptOptions.n_scaled_samples,
+    n_rate_shapes: int = IpoptOptions.n_rate_shapes,
+    max_rounds: int = IpoptOptions.max_rounds,
+    tolerance: float = IpoptOptions.tolerance,
+    n_grid_intervals: int = IpoptOptions.n_grid_intervals,
+    n_slot_layers: int = IpoptOptions.n_slot_layers,
+    slot_correction: bool = IpoptOptions.slot_correction,
 ) -> OptimizationResult:
     """Return the best certified IPOPT solution over the starts, as an OptimizationResult.
 
@@ -551,6 +566,7 @@ def solve_ipopt(
         seed=seed,
         include_upper_start=include_upper_start,
         n_scaled_samples=n_scaled_samples,
+        n_rate_shapes=n_rate_shapes,
         max_rounds=max_rounds,
         tolerance=tolerance,
         n_grid_intervals=n_grid_intervals,
