@@ -35,7 +35,12 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from ...trajectory.polynomial import companion_roots, derivative, falling_factorial
+from ...trajectory.polynomial import (
+    companion_roots,
+    derivative,
+    derivative_row,
+    falling_factorial,
+)
 from ...trajectory.spline_system import spline_structure, symbolic_condition_residual
 
 __all__ = [
@@ -219,10 +224,21 @@ class SegmentTimeNLP:
 
 
 def _derivative_at(coeffs, order: int, s):
-    """CasADi expression of p^(order)(s) for the symbolic coefficient column ``coeffs``."""
-    total = 0
-    for m in range(order, coeffs.shape[0]):
-        total = total + falling_factorial(m, order) * coeffs[m] * s ** (m - order)
+    """CasADi expression of p^(order)(s), elementwise over the columns of ``s``.
+
+    ``coeffs`` (D + 1, J) holds one polynomial per column (lowest power first) and
+    ``s`` (K, J) the points, column j for polynomial j; returns (K, J). Horner's
+    scheme, one whole-matrix operation per power: building the NLP is a few hundred
+    CasADi calls instead of one per row and power.
+    """
+    s = s if isinstance(s, ca.SX) else ca.SX(s)  # a number: one point
+    degree = coeffs.shape[0] - 1
+    if order > degree:
+        return ca.SX.zeros(s.shape)
+    rows = s.shape[0]
+    total = ca.repmat(falling_factorial(degree, order) * coeffs[degree, :], rows, 1)
+    for m in range(degree - 1, order - 1, -1):
+        total = total * s + ca.repmat(falling_factorial(m, order) * coeffs[m, :], rows, 1)
     return total
 
 
@@ -248,6 +264,14 @@ def _corrected_point(coeffs, order: int, slot):
     step = -slope * curvature / (curvature**2 + 1e-18)
     window = ca.fmin(ca.fmin(slot, 1.0 - slot), SLOT_WINDOW)
     return slot + window * ca.tanh(step / window)
+
+
+def _grid_values(coeffs, order: int, points, time):
+    """p^(r)(s) / t^r at the fixed points, (P, J): one product with a constant matrix."""
+    degree = coeffs.shape[0] - 1
+    basis = np.array([derivative_row(degree, order, s) for s in points])
+    values = ca.mtimes(ca.DM(basis), coeffs)
+    return values if order == ANGLE_ORDER else values / time**order
 
 
 def _grid_points(degree: int, order: int, segment: int, n_segments: int, grid) -> list[float]:
@@ -285,11 +309,13 @@ class _Rows:
     joint: list = field(default_factory=list)
     layer: list = field(default_factory=list)
 
-    def add(self, expression, order: int, joint: int, layer: int) -> None:
-        self.expressions.append(expression)
-        self.order.append(order)
-        self.joint.append(joint)
-        self.layer.append(layer)
+    def add_block(self, values, order: int, layer: int) -> None:
+        """Add the rows of ``values`` (K, J), joint after joint (column-major)."""
+        count, joints = values.shape
+        self.expressions.append(ca.vec(values))
+        self.order.extend([order] * (count * joints))
+        self.joint.extend(np.repeat(np.arange(joints), count).tolist())
+        self.layer.extend([layer] * (count * joints))
 
     def extend(self, other: _Rows) -> None:
         for name in ("expressions", "order", "joint", "layer"):
@@ -297,7 +323,7 @@ class _Rows:
 
 
 def _row_value(segment_coeffs, order: int, s, time):
-    """p^(r)(s) / t^r, the physical derivative (the angle itself for order 0).
+    """p^(r)(s) / t^r, the physical derivative (the angle itself for order 0), (K, J).
 
     One two-sided row per point, |p^(r)(s) / t_k^r| <= L: IPOPT gives it a single slack,
     half the rows of the polynomial pair -L t^r <= p^(r) <= L t^r; t_k is bounded away
@@ -357,16 +383,14 @@ def build_segment_time_nlp(
                 for layer in range(layers):
                     slot_symbols[layer].append(ca.vec(slots[layer]))
                 slot_counts.append((k, r, count))
-            for j in range(joints):
-                for s in _grid_points(degree, r, k, n, grid):
-                    fixed.add(_row_value(seg[:, j], r, s, times[k]), r, j, -1)
-                for layer in range(layers):
-                    for i in range(count):
-                        point = slots[layer][i, j]
-                        if slot_correction:
-                            point = _corrected_point(seg[:, j], r, point)
-                        row = _row_value(seg[:, j], r, point, times[k])
-                        layer_rows[layer].add(row, r, j, layer)
+            points = _grid_points(degree, r, k, n, grid)
+            if points:
+                fixed.add_block(_grid_values(seg, r, points, times[k]), r, -1)
+            for layer in range(layers if count else 0):
+                point = slots[layer]
+                if slot_correction:
+                    point = _corrected_point(seg, r, point)
+                layer_rows[layer].add_block(_row_value(seg, r, point, times[k]), r, layer)
     # Slot rows come last, layer after layer, so the loop can shift the multipliers of
     # one layer's block onto the next when it drops the oldest layer.
     rows = fixed

@@ -18,13 +18,17 @@ as it is. Scaling stays as the fallback for a loop stopped by its round cap, now
 with a partial variant that stretches only the segments below their upper bound
 (re-checked exactly).
 
-Starts: the cheapest of 256 exactly scaled random shapes (:mod:`.starts`), near the
-optimum, then the upper bounds and 3 random points as before; with the slot rows
-following the peak (``slot_correction``) each exchange takes one or two rounds. The
-scaled start alone is not enough: on a 9-segment random task it ended in a local
-optimum 6.7 % above the one the other starts find (test_ipopt_random_tasks, 20337).
-When no start certifies, the old path (``LEGACY_STARTS``: upper bounds + 3 random
-starts, first-order exchange) runs too, and its starts alone make the verdict.
+Starts (:mod:`.starts`): the cheapest of 256 exactly scaled random shapes and the
+cheapest of 256 exactly scaled rate shapes (segment times from the knots' rises over
+the rate limits), both certified before IPOPT runs and close to the optimum; with the
+slot rows following the peak (``slot_correction``) each exchange takes one or two
+rounds. One start is not enough: from the random shape alone a 9-segment random task
+ended in a local optimum 6.7 % above the one the other starts find
+(test_ipopt_random_tasks, 20337). The upper bounds and random points of the old
+policy start far from the optimum and cost 3-10x more; they are options
+(``include_upper_start``, ``n_random_starts``). When no start certifies, the old path
+(``LEGACY_STARTS``: upper bounds + 3 random starts, first-order exchange) runs too,
+and its starts alone make the verdict.
 
 INFEASIBLE is reported only when IPOPT reports the NLP itself infeasible, from a
 cold start, on every start of the (old path's) multi-start: the NLP constrains finitely many
@@ -515,10 +519,10 @@ def solve_ipopt(
     problem : SegmentTimeProblem
     starts : array_like (k, n) or (n,), optional
         Extra initial times (e.g. a PSO result), clipped into the bounds.
-    n_random_starts : int, default 3
+    n_random_starts : int, default 0
         Starts drawn uniformly in the time box with ``numpy.random.default_rng(seed)``.
     seed : int or None, default 0
-    include_upper_start : bool, default True
+    include_upper_start : bool, default False
         Also start from every t_k at its upper bound. When no start certifies, the
         old path (``LEGACY_STARTS`` on the first-order exchange) runs too, and only
         its four starts can make the verdict INFEASIBLE.
@@ -526,6 +530,9 @@ def solve_ipopt(
         Random shapes of the time vector (``default_rng([seed, 1])``), each scaled
         exactly onto the rate limits (:mod:`.starts`); the cheapest certified one is
         the first start. 0 disables it; ``LEGACY_STARTS`` is the policy before it.
+    n_rate_shapes : int, default 256
+        Rate shapes (:func:`.starts.rate_shapes`, jitter from ``default_rng([seed, 2])``)
+        scaled the same way; the cheapest certified one is the second start.
     max_rounds : int, default 30
         Cap on exchange rounds (IPOPT solves) per start.
     tolerance : float, default FEASIBILITY_TOLERANCE (1e-9)

@@ -1,0 +1,88 @@
+"""Every constraint row of the built segment-time NLP against numpy.polynomial.
+
+The NLP builds its rows as whole-matrix CasADi expressions (Horner over all joints and
+slots at once); here each row is recomputed one at a time from the spline's
+coefficients with ``numpy.polynomial.polynomial`` (polyder, polyval), at the grid
+point or slot it stands for, and for corrected slots at the safeguarded Newton point
+written out in NumPy. The equality rows must vanish at the spline's coefficients.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.polynomial.polynomial as P
+import pytest
+
+from delta_ocp.solvers.segment_nlp.build import (
+    ANGLE_ORDER,
+    SLOT_WINDOW,
+    _grid_points,
+    build_segment_time_nlp,
+)
+from delta_ocp.trajectory.spline_system import solve_coefficients
+
+SHAPES = [
+    ((4, 3, 3, 4), (1,), 2, True),
+    ((4, 3, 3, 4), (1, 2), 1, False),
+    ((4, 3, 4), (1, 2, 3), 2, True),
+    ((3, 5, 3), (1, 2), 1, True),
+    ((5,), (1, 2, 3), 1, False),
+    ((4, 3, 3, 3, 3, 4), (1, 2), 2, True),
+]
+
+
+def _value(c, order, s, time):
+    value = P.polyval(s, P.polyder(c, order)) if order <= len(c) - 1 else 0.0 * s
+    return value if order == ANGLE_ORDER else value / time**order
+
+
+def _corrected(c, order, slot):
+    slope = P.polyval(slot, P.polyder(c, order + 1)) if order + 1 < len(c) else 0.0
+    curvature = P.polyval(slot, P.polyder(c, order + 2)) if order + 2 < len(c) else 0.0
+    step = -slope * curvature / (curvature**2 + 1e-18)
+    window = min(slot, 1.0 - slot, SLOT_WINDOW)
+    return slot + window * np.tanh(step / window)
+
+
+def _expected_rows(nlp, coefficients, times, slot_layers, n_layers_built):
+    """The rows after the equalities, in the NLP's order, computed one by one."""
+    rows = []
+    degrees, n = nlp.degrees, nlp.n_segments
+    orders = (ANGLE_ORDER, *nlp.active_orders)
+    for k, degree in enumerate(degrees):
+        for r in orders:
+            for j in range(nlp.n_joints):
+                c = coefficients[k, : degree + 1, j]
+                rows += [_value(c, r, s, times[k]) for s in _grid_points(degree, r, k, n, nlp.grid)]
+    for layer in range(n_layers_built):
+        offset = 0
+        for k, r, count in nlp.slot_counts:
+            block = slot_layers[layer][offset : offset + count * nlp.n_joints]
+            offset += count * nlp.n_joints
+            for j in range(nlp.n_joints):
+                c = coefficients[k, : degrees[k] + 1, j]
+                for i in range(count):
+                    slot = block[j * count + i]
+                    point = _corrected(c, r, slot) if nlp.slot_correction else slot
+                    rows.append(_value(c, r, point, times[k]))
+    return np.array(rows)
+
+
+@pytest.mark.parametrize(("degrees", "orders", "layers", "correction"), SHAPES)
+def test_rows_equal_numpy_polynomial_evaluation(degrees, orders, layers, correction):
+    nlp = build_segment_time_nlp(degrees, orders, 3, 7, layers, correction)
+    rng = np.random.default_rng(len(degrees) * 10 + layers)
+    g_function = nlp.solver.get_function("nlp_g")
+    for _ in range(3):
+        times = rng.uniform(0.03, 0.4, len(degrees))
+        knots = rng.uniform(-0.6, 1.2, (len(degrees) + 1, 3))
+        coefficients = solve_coefficients(times[None], knots, degrees, method="lu")[0]
+        stacked = np.concatenate([coefficients[k, : d + 1] for k, d in enumerate(degrees)])
+        slot_layers = [rng.uniform(0.02, 0.98, nlp.n_slots) for _ in range(layers)]
+        x = nlp.pack_x(times, stacked)
+        p = nlp.pack_parameters(knots, slot_layers)
+        g = np.asarray(g_function(x, p)).ravel()
+        np.testing.assert_allclose(g[: nlp.n_equalities], 0.0, atol=1e-11)
+        expected = _expected_rows(nlp, coefficients, times, slot_layers, layers)
+        assert g.size - nlp.n_equalities == expected.size
+        np.testing.assert_allclose(g[nlp.n_equalities :], expected, rtol=1e-11, atol=1e-11)
