@@ -30,6 +30,7 @@ from _timing import machine
 import delta_ocp as dk
 from delta_ocp.problem import paper_problem
 from delta_ocp.solvers.segment_nlp.solve import LEGACY_STARTS, solve_ipopt
+from delta_ocp.solvers.segment_nlp.starts import rate_shape_starts, scaled_sample_starts
 
 PAPER_CASES = {
     "paper v10 t[0.05,0.1]": {},
@@ -95,6 +96,7 @@ def measure(label: str, problem, repeats: int) -> dict:
     new, previous = out["default"], out["previous (1+1+3)"]
     best = min(total for _, total in out.values())
     if np.isfinite(best):
+        print("  " + _start_quality(problem, best))
         gap = (new[1] - best) / best
         print(
             f"  previous/default time {previous[0] / new[0]:.1f}x, old/default "
@@ -103,6 +105,15 @@ def measure(label: str, problem, repeats: int) -> dict:
         )
     out["build"] = builds
     return out
+
+
+def _start_quality(problem, best: float) -> str:
+    """The two default starts' totals over the certified optimum (seed 0's pools)."""
+    parts = []
+    for name, pool, stream in (("random", scaled_sample_starts, 1), ("rate", rate_shape_starts, 2)):
+        start = pool(problem, np.random.default_rng([0, stream]), 256, 1e-9)
+        parts.append(f"{name} {start.sum() / best:.3f}" if start.size else f"{name} none")
+    return "start / optimum: " + ", ".join(parts)
 
 
 def _median_built(build_times) -> float:

@@ -21,7 +21,11 @@ from delta_ocp.problem import paper_problem
 from delta_ocp.result import SolverStatus
 from delta_ocp.solvers.segment_nlp.build import SLOT_WINDOW, _corrected_point
 from delta_ocp.solvers.segment_nlp.solve import LEGACY_STARTS, solve_ipopt
-from delta_ocp.solvers.segment_nlp.starts import scaled_sample_starts
+from delta_ocp.solvers.segment_nlp.starts import (
+    rate_shape_starts,
+    rate_shapes,
+    scaled_sample_starts,
+)
 
 RUNS_CSV = Path(__file__).resolve().parents[1] / "results" / "paper" / "runs.csv"
 OLD_PATH = {**LEGACY_STARTS, "slot_correction": False}
@@ -84,6 +88,48 @@ def test_scaled_start_is_the_cheapest_certified_sample():
     assert many.sum() <= uniform.sum()  # the uniform shape is one of the 256
 
 
+def test_rate_shape_is_the_slowest_joints_time_at_the_rate_limit():
+    # Hand-derived: segment k needs max_j |q_{k+1,j} - q_kj| / v_j at the velocity limit
+    # and sqrt(|dq| / a_j) at the acceleration limit; the end segments 1.5 times that.
+    problem = paper_problem(max_acceleration_rad_s2=400.0)
+    rise = np.abs(np.diff(problem.knots_rad, axis=0))
+    by_hand = np.array(
+        [max(max(d / 10.0, np.sqrt(d / 400.0)) for d in row) for row in rise]
+    ) * np.array([1.5, 1.0, 1.0, 1.5])
+    shapes = rate_shapes(problem, np.random.default_rng(0), 8)
+    assert shapes.shape == (8, 4)
+    np.testing.assert_allclose(shapes[0], by_hand, rtol=1e-14)
+    np.testing.assert_allclose(shapes[1], np.sqrt(by_hand / by_hand.max()), rtol=1e-14)
+    ratios = shapes[2:] / by_hand
+    assert np.all((ratios >= 0.7) & (ratios <= 1.3)) and np.ptp(ratios) > 0.1
+
+
+@pytest.mark.parametrize("bounds", [(0.01, 0.1), (0.05, 0.1), (0.055, 0.09)])
+def test_rate_shape_start_is_certified_inside_the_bounds(bounds):
+    # (0.055, 0.09): 98 % of the scaled shapes leave the box, are clipped and scaled again.
+    problem = paper_problem(max_acceleration_rad_s2=400.0, time_bounds_s=bounds)
+    start = rate_shape_starts(problem, np.random.default_rng(3), 256, 1e-9)
+    assert start.shape == (1, 4)
+    assert np.all((start >= bounds[0]) & (start <= bounds[1]))
+    assert independent_violation(problem, start[0]) <= 1e-9 + 1e-11
+
+
+def test_cheap_policy_runs_the_random_and_the_rate_shape_start():
+    problem = paper_problem(max_acceleration_rad_s2=400.0, time_bounds_s=(0.01, 0.1))
+    result = solve_ipopt(
+        problem, seed=4, n_rate_shapes=256, n_random_starts=0, include_upper_start=False
+    )
+    rng = np.random.default_rng
+    expected = np.vstack(
+        [
+            scaled_sample_starts(problem, rng([4, 1]), 256, 1e-9),
+            rate_shape_starts(problem, rng([4, 2]), 256, 1e-9),
+        ]
+    )
+    np.testing.assert_array_equal(result.history["start_s"], expected)
+    assert result.success and result.info["n_starts"] == 2
+
+
 def test_no_certified_sample_gives_no_start():
     problem = paper_problem(time_bounds_s=(0.005, 0.01))  # infeasible (see test_nlp)
     start = scaled_sample_starts(problem, np.random.default_rng(0), 64, 1e-9)
@@ -96,8 +142,7 @@ def test_infeasible_verdict_still_needs_the_legacy_starts():
     assert result.status is SolverStatus.INFEASIBLE
     # Nothing certified, so the old path ran too: its upper bound + 3 random starts
     # (the last four outcomes) all found the first-order relaxation infeasible.
-    # No scaled or rate shape certifies, so the fast path starts from the upper bounds.
-    assert result.info["n_starts"] == 5  # upper (corrected), then the old 4
+    assert result.info["n_starts"] == 8  # upper + 3 random (corrected), then the old 4
     assert all(result.info["relaxation_infeasible"][-4:])
 
 

@@ -21,7 +21,9 @@ reference solves.
 The default run takes the first ``DEFAULT_TASKS`` seeds; ``pytest -m slow`` runs 500
 and 2,000 more. The long tasks (``long_degrees``: 4-3-...-3-4 with 4 to 16 segments)
 run two in the default run plus task 20337, and 1,000 slow ones (seeds 20000-20999):
-with the scaled start alone as the policy, that run had 1 miss (20337).
+with the scaled random-shape start alone as the policy, that run had 1 miss (20337);
+``benchmarks/bench_never_miss.py`` runs the same tasks and reference and prints the
+count for today's default.
 ``DELTA_OCP_TASK_SHARD=i/k`` runs every k-th task from i (to split a
 slow run over processes); ``DELTA_OCP_TASK_LOG=path`` appends one line per task.
 """
@@ -74,9 +76,10 @@ def _draw_problem(rng, degrees, bounds):
 FIRST_ORDER_UPPER_START = {**LEGACY_STARTS, "n_random_starts": 0, "slot_correction": False}
 
 
-#: The loose solve of the long tasks: the scaled start alone (the default of commit
-#: cfea8e3, with which the 1,000-task run was made), so the tasks do not move with the
-#: default start policy.
+#: The loose solve of the long tasks: the scaled random-shape start alone (the default of
+#: commit cfea8e3, with which the first 1,000-task run was made), so the tasks do not move
+#: with the default start policy. Since the scaled start is re-scaled after clipping
+#: (issue 12), a task whose loose solve lands elsewhere can differ from that run's.
 SCALED_START_ONLY = {"n_random_starts": 0, "include_upper_start": False}
 
 
@@ -237,7 +240,8 @@ def test_long_random_tasks_with_active_bounds():
 
 def test_long_task_where_the_scaled_start_alone_misses():
     # 9 segments: the scaled start alone ends at 1.7304 s, a local optimum 6.7 % above
-    # the 1.6224 s the other starts (and the reference) reach; the default runs them all.
+    # the 1.6224 s a raw random start of the default (and the reference) reaches; so does
+    # the cheap policy with the rate shape (near starts only), see solve.py.
     _run([20_337], LONG, long=True)
 
 

@@ -332,7 +332,9 @@ def test_velocity_limit_below_the_mean_rate_is_infeasible():
     problem = paper_problem(max_velocity_rad_s=0.5 * mean_rate, time_bounds_s=(0.05, upper))
     result = solve_ipopt(problem)
     assert result.status is SolverStatus.INFEASIBLE
-    assert all(result.info["relaxation_infeasible"])
+    # The verdict's judges, the old path's four starts (the last outcomes), all found the
+    # relaxation infeasible; a start of the fast path may instead stop at its iteration cap.
+    assert all(result.info["relaxation_infeasible"][-4:])
     assert not result.success and result.max_violation > 0.0
     # The least violating point is reported, inside the box.
     assert np.all((result.x >= 0.05) & (result.x <= upper))

@@ -14,7 +14,7 @@ from ..problem import SegmentTimeProblem
 from ..result import RawSolution, SolverStatus
 from .options import OptionsError, check_bool, check_int
 from .registry import SolverSpec
-from .segment_nlp.starts import DEFAULT_RATE_SHAPES, DEFAULT_SCALED_SAMPLES
+from .segment_nlp.starts import DEFAULT_SCALED_SAMPLES
 
 __all__ = ["SPEC", "IPOPTOptions"]
 
@@ -44,7 +44,8 @@ class IPOPTOptions:
         start (0: none). When no start certifies, the old 1 + 3 starts on the
         first-order exchange run too (they alone can prove INFEASIBLE).
     n_rate_shapes : int, shapes from the knots' rises over the rate limits (and jittered
-        copies), scaled the same way; the cheapest is the second start (0: none)
+        copies), scaled the same way; the cheapest is a second near start (0: none, the
+        default; the sweeps' cheap policy uses 256 without upper or random starts)
     n_random_starts : int, starts drawn uniformly in the box from the run's seed
     include_upper_start : bool, also start from every t_k at its upper bound
     max_rounds : int, cap on exchange rounds (IPOPT solves) per start; the exchange
@@ -58,9 +59,9 @@ class IPOPTOptions:
 
     starts: tuple[tuple[float, ...], ...] | None = None
     n_scaled_samples: int = DEFAULT_SCALED_SAMPLES
-    n_rate_shapes: int = DEFAULT_RATE_SHAPES
-    n_random_starts: int = 0
-    include_upper_start: bool = False
+    n_rate_shapes: int = 0
+    n_random_starts: int = 3
+    include_upper_start: bool = True
     max_rounds: int = 30
     n_grid_intervals: int = 7
     n_slot_layers: int = 30

@@ -86,11 +86,16 @@ IPOPT_OPTIONS: dict = {
 }
 
 #: Added for the re-solves of the exchange loop, started from the previous primal-dual point.
+#: The pushes keep the warm point 1e-5 inside its bounds: at 1e-9 the new layer's rows,
+#: violated at the warm point, sent IPOPT into its restoration phase from slacks and
+#: multipliers pinned to their bounds (a 16-segment round took 56 iterations); 1e-5 cut
+#: the iterations of the default policy by 23 % at 8 and 46 % at 16 segments and left
+#: them within 8 % at 4 (three seeded tasks per length and the paper cases).
 WARM_START_OPTIONS: dict = {
     "ipopt.warm_start_init_point": "yes",
-    "ipopt.warm_start_bound_push": 1e-9,
-    "ipopt.warm_start_slack_bound_push": 1e-9,
-    "ipopt.warm_start_mult_bound_push": 1e-9,
+    "ipopt.warm_start_bound_push": 1e-5,
+    "ipopt.warm_start_slack_bound_push": 1e-5,
+    "ipopt.warm_start_mult_bound_push": 1e-5,
     "ipopt.mu_init": 1e-9,
 }
 

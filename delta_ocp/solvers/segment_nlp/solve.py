@@ -18,17 +18,20 @@ as it is. Scaling stays as the fallback for a loop stopped by its round cap, now
 with a partial variant that stretches only the segments below their upper bound
 (re-checked exactly).
 
-Starts (:mod:`.starts`): the cheapest of 256 exactly scaled random shapes and the
-cheapest of 256 exactly scaled rate shapes (segment times from the knots' rises over
-the rate limits), both certified before IPOPT runs and close to the optimum; with the
-slot rows following the peak (``slot_correction``) each exchange takes one or two
-rounds. One start is not enough: from the random shape alone a 9-segment random task
-ended in a local optimum 6.7 % above the one the other starts find
-(test_ipopt_random_tasks, 20337). The upper bounds and random points of the old
-policy start far from the optimum and cost 3-10x more; they are options
-(``include_upper_start``, ``n_random_starts``). When no start certifies, the old path
-(``LEGACY_STARTS``: upper bounds + 3 random starts, first-order exchange) runs too,
-and its starts alone make the verdict.
+Starts (:mod:`.starts`): the cheapest of 256 exactly scaled random shapes, certified
+before IPOPT runs and close to the optimum, then the upper bounds and 3 random points;
+with the slot rows following the peak (``slot_correction``) each exchange takes one or
+two rounds. Near starts alone are not enough: from the scaled start a 9-segment random
+task ends in a local optimum 6.7 % above the one a raw random start reaches
+(test_ipopt_random_tasks, 20337), and so do the scaled rate shape, the 2 to 6
+cheapest mutually distant shapes of 1,024, and 8 random points each scaled exactly;
+2 of the same 8 points raw reach the better one. A raw start is infeasible, and
+IPOPT's path from it explores where a start on the limit surface does not.
+``n_rate_shapes`` adds the cheapest scaled rate shape (segment times from the knots'
+rises over the rate limits) as a second near start: the cheap policy of the sweeps,
+with ``n_random_starts=0`` and ``include_upper_start=False``. When no start certifies,
+the old path (``LEGACY_STARTS``: upper bounds + 3 random starts, first-order exchange)
+runs too, and its starts alone make the verdict.
 
 INFEASIBLE is reported only when IPOPT reports the NLP itself infeasible, from a
 cold start, on every start of the (old path's) multi-start: the NLP constrains finitely many
@@ -62,12 +65,7 @@ from .build import (
     SegmentTimeNLP,
     cached_segment_time_nlp,
 )
-from .starts import (
-    DEFAULT_RATE_SHAPES,
-    DEFAULT_SCALED_SAMPLES,
-    rate_shape_starts,
-    scaled_sample_starts,
-)
+from .starts import DEFAULT_SCALED_SAMPLES, rate_shape_starts, scaled_sample_starts
 
 __all__ = [
     "LEGACY_STARTS",
@@ -101,11 +99,11 @@ _SOLVED_STATUSES = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
 class IpoptOptions:
     """The validated keyword options of :func:`solve_ipopt` (see there)."""
 
-    n_random_starts: int = 0
+    n_random_starts: int = 3
     seed: int | None = 0
-    include_upper_start: bool = False
+    include_upper_start: bool = True
     n_scaled_samples: int = DEFAULT_SCALED_SAMPLES
-    n_rate_shapes: int = DEFAULT_RATE_SHAPES
+    n_rate_shapes: int = 0
     max_rounds: int = DEFAULT_SLOT_LAYERS
     tolerance: float = FEASIBILITY_TOLERANCE
     n_grid_intervals: int = DEFAULT_GRID_INTERVALS
@@ -519,10 +517,10 @@ def solve_ipopt(
     problem : SegmentTimeProblem
     starts : array_like (k, n) or (n,), optional
         Extra initial times (e.g. a PSO result), clipped into the bounds.
-    n_random_starts : int, default 0
+    n_random_starts : int, default 3
         Starts drawn uniformly in the time box with ``numpy.random.default_rng(seed)``.
     seed : int or None, default 0
-    include_upper_start : bool, default False
+    include_upper_start : bool, default True
         Also start from every t_k at its upper bound. When no start certifies, the
         old path (``LEGACY_STARTS`` on the first-order exchange) runs too, and only
         its four starts can make the verdict INFEASIBLE.
@@ -530,9 +528,9 @@ def solve_ipopt(
         Random shapes of the time vector (``default_rng([seed, 1])``), each scaled
         exactly onto the rate limits (:mod:`.starts`); the cheapest certified one is
         the first start. 0 disables it; ``LEGACY_STARTS`` is the policy before it.
-    n_rate_shapes : int, default 256
+    n_rate_shapes : int, default 0
         Rate shapes (:func:`.starts.rate_shapes`, jitter from ``default_rng([seed, 2])``)
-        scaled the same way; the cheapest certified one is the second start.
+        scaled the same way; the cheapest certified one is the second start (0: none).
     max_rounds : int, default 30
         Cap on exchange rounds (IPOPT solves) per start.
     tolerance : float, default FEASIBILITY_TOLERANCE (1e-9)

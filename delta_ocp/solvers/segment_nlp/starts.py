@@ -8,15 +8,17 @@ batched exact evaluation of many shapes therefore yields many certified time vec
 and the cheapest is a start close to the optimum, with its critical points close to
 the final ones: the exchange loop from it typically needs one or two IPOPT rounds.
 
-Two pools of shapes, two starts:
+Two pools of shapes (the second is optional, ``n_rate_shapes``):
 
 - **random shapes**, uniform in the time box: unbiased, good on short paths;
 - **rate shapes**, from the knots: segment k lasts as long as its slowest joint needs
   to cover its own rise at the rate limits, max_j max(|dq_kj| / v_j, sqrt(|dq_kj| /
   a_j), cbrt(|dq_kj| / j_j)), the two end segments (rest to rest) half as long again,
   plus jittered copies. On 12 to 16 segments random shapes in the box land 40-100 %
-  above the optimum and the rate shapes 10-30 %, which saves IPOPT most of its
-  iterations, and the two pools start the exchange in different basins.
+  above the optimum and the rate shapes 10-30 % (``benchmarks/bench_ipopt.py`` prints
+  both per problem), which saves IPOPT iterations. Both are near starts on the limit
+  surface; they do not replace the raw upper-bound and random starts, whose infeasible
+  paths reach basins the near starts miss (see :mod:`.solve`).
 
 A scaled time outside the box is clipped; that changes the shape, so the scaled and
 clipped vector is scaled again (``RESCALE_PASSES`` times), and only the exact
@@ -41,7 +43,7 @@ __all__ = [
 #: Random shapes per solve: one batched exact evaluation (about a millisecond at 4 segments).
 DEFAULT_SCALED_SAMPLES = 256
 
-#: Rate shapes per solve (the knots' own timing and jittered copies).
+#: Rate shapes per solve when enabled (the knots' own timing and jittered copies).
 DEFAULT_RATE_SHAPES = 256
 
 #: Extra scale-and-clip passes after the first (a clipped time changes the shape).
