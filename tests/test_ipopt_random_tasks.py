@@ -229,8 +229,10 @@ def test_random_tasks_with_active_bounds_2000():
 
 #: The 1,000-task run of 4 to 16 segments: one PSO seed (its cost grows with the length),
 #: then IPOPT from its result, the scaled start from 4,096 shapes, the upper-bound start
-#: and two random starts: five starts against the default's one.
-LONG = ReferenceEffort(pso_seeds=1, random_starts=2, scaled_samples=4096)
+#: and six random starts: nine starts against the default's five. With two random starts
+#: the reference itself ended in task 20337's local optimum, 6.7 % above the one the
+#: default reaches, and so could not see that a two-near-start policy missed it.
+LONG = ReferenceEffort(pso_seeds=1, random_starts=6, scaled_samples=4096)
 
 
 def test_long_random_tasks_with_active_bounds():
