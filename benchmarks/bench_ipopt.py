@@ -2,16 +2,17 @@
 
 Run: python benchmarks/bench_ipopt.py [--repeats 3] [--segments 4 6 8 12 16] [--tasks 2]
 
-"default" is today's default: two starts, the cheapest of 256 exactly scaled random
-shapes and the cheapest of 256 exactly scaled rate shapes, the slot rows following the
-peak (``slot_correction``); "scaled alone" is the first start only (fast, but it missed
-a 9-segment task by 6.7 %: a local optimum); "previous" is the default of the last
-release (the scaled start, then the upper bounds and 3 random starts); "old" is the
-policy before the scaled start (``LEGACY_STARTS``: upper bounds + 3 random starts,
-first-order exchange). For each problem it prints the build time of the NLPs the first
-solve needed (every slot-layer capacity; corrected and first-order rows are separate
-builds), then the median wall time over the repeats of each policy, with the certified
-totals and the relative gap of the default to the best policy.
+"default" is today's default: the cheapest of 256 exactly scaled random shapes, then
+the upper bounds and 3 random starts, the slot rows following the peak
+(``slot_correction``); "scaled alone" is the first start only (fast, but it missed a
+9-segment task by 6.7 %: a local optimum); "two near" is the sweeps' cheap policy (the
+scaled start and the cheapest scaled rate shape, no raw start: it misses that task
+too); "old" is the policy before the scaled start (``LEGACY_STARTS``: upper bounds +
+3 random starts, first-order exchange). For each problem it prints the build time of
+the NLPs the first solve needed (every slot-layer capacity; corrected and first-order
+rows are separate builds), then the median wall time over the repeats of each policy,
+with the certified totals, the relative gap of the default to the best policy, and
+how far the two near starts are from the optimum.
 
 The problems: the paper's four cases, then for each segment count random reachable
 tasks (forward kinematics of random joint angles, 4-3-...-3-4, random velocity limits
@@ -40,9 +41,9 @@ PAPER_CASES = {
 }
 
 POLICIES = {
-    "default": {},
-    "scaled alone": {"n_rate_shapes": 0},
-    "previous (1+1+3)": {"n_rate_shapes": 0, "include_upper_start": True, "n_random_starts": 3},
+    "default (1+1+3)": {},
+    "scaled alone": {"n_random_starts": 0, "include_upper_start": False},
+    "two near (sweeps)": {"n_random_starts": 0, "include_upper_start": False, "n_rate_shapes": 256},
     "old default (1+3)": {**LEGACY_STARTS, "slot_correction": False},
 }
 
@@ -73,7 +74,7 @@ def _build_time(problem, options) -> float:
 def measure(label: str, problem, repeats: int) -> dict:
     """Print one problem's line per policy; return {policy: (median s, total s)}."""
     builds = {
-        "new": _build_time(problem, POLICIES["default"]),
+        "new": _build_time(problem, POLICIES["default (1+1+3)"]),
         "old": _build_time(problem, POLICIES["old default (1+3)"]),
     }
     print(
@@ -93,15 +94,14 @@ def measure(label: str, problem, repeats: int) -> dict:
             f"  {name:19s} median {np.median(walls) * 1e3:7.1f} ms (min {np.min(walls) * 1e3:7.1f})"
             f"  {result.status.value:13s} total {total:.10f} s  rounds {result.info['rounds']}"
         )
-    new, previous = out["default"], out["previous (1+1+3)"]
+    new = out["default (1+1+3)"]
     best = min(total for _, total in out.values())
     if np.isfinite(best):
         print("  " + _start_quality(problem, best))
         gap = (new[1] - best) / best
         print(
-            f"  previous/default time {previous[0] / new[0]:.1f}x, old/default "
-            f"{out['old default (1+3)'][0] / new[0]:.1f}x; certified total (default - best) "
-            f"/ best = {gap:.1e}"
+            f"  old/default time {out['old default (1+3)'][0] / new[0]:.1f}x; certified "
+            f"total (default - best of the policies) / best = {gap:.1e}"
         )
     out["build"] = builds
     return out
@@ -143,22 +143,20 @@ def main() -> None:
                 )
             )
     print(
-        "\nmedian over the problems of each group (ms): default | scaled alone | previous |"
-        " old | previous/default; build corrected | first-order (ms)"
+        "\nmedian over the problems of each group (ms): default | scaled alone | two near |"
+        " old | old/default; build corrected | first-order (ms)"
     )
     groups = [("paper", 4)] + [("random", n) for n in args.segments]
     for kind, n in groups:
         group = [r for m, k, r in rows if k == kind and m == n]
         if not group:
             continue
-        new, alone, previous, old = (
-            np.median([r[name][0] for r in group]) * 1e3 for name in POLICIES
-        )
+        new, alone, near, old = (np.median([r[name][0] for r in group]) * 1e3 for name in POLICIES)
         build_new = _median_built([r["build"]["new"][0] for r in group]) * 1e3
         build_old = _median_built([r["build"]["old"][0] for r in group]) * 1e3
         print(
-            f"  {kind:6s} n={n:2d}: {new:7.1f} | {alone:7.1f} | {previous:7.1f} | {old:8.1f} |"
-            f" {previous / new:5.1f}x;"
+            f"  {kind:6s} n={n:2d}: {new:7.1f} | {alone:7.1f} | {near:7.1f} | {old:8.1f} |"
+            f" {old / new:5.1f}x;"
             f" build {build_new:6.0f} | {build_old:6.0f}"
         )
 
