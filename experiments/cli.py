@@ -24,7 +24,6 @@ pandas or matplotlib (``benchmarks/bench_cli_startup.py`` measures it).
 from __future__ import annotations
 
 import argparse
-import importlib.resources
 import logging
 import os
 import sys
@@ -51,6 +50,9 @@ __all__ = ["default_config_text", "main", "resolve_config"]
 logger = logging.getLogger("experiments")
 
 DEFAULT_CONFIG = "paper"
+#: The shipped configs: package data beside this module. A plain path, not
+#: importlib.resources, which imports tempfile, zipfile and random (25-70 ms of `ik`).
+SHIPPED_CONFIG_FOLDER = Path(__file__).resolve().parent / "configs"
 #: Test hook: stop a ``run`` after this many new rows, as an interrupt would.
 STOP_AFTER_ENV = "DELTA_OCP_STOP_AFTER_ROWS"
 EXIT_WRITE_FAILED = 1
@@ -68,16 +70,12 @@ class _Parser(argparse.ArgumentParser):
 
 def shipped_configs() -> list[str]:
     """Names of the configs shipped in ``experiments/configs``."""
-    folder = importlib.resources.files("experiments") / "configs"
-    return sorted(
-        p.name.removesuffix(".toml") for p in folder.iterdir() if p.name.endswith(".toml")
-    )
+    return sorted(p.stem for p in SHIPPED_CONFIG_FOLDER.glob("*.toml"))
 
 
 def default_config_text(name: str = DEFAULT_CONFIG) -> str:
     """Return the text of the shipped config ``name`` (package data, any working directory)."""
-    resource = importlib.resources.files("experiments") / "configs" / f"{name}.toml"
-    return resource.read_text(encoding="utf-8")
+    return (SHIPPED_CONFIG_FOLDER / f"{name}.toml").read_text(encoding="utf-8")
 
 
 def resolve_config(spec: str | None) -> tuple[ExperimentConfig, str]:
