@@ -9,7 +9,7 @@ The tasks and the reference are those of the slow test
 random velocity (and in half the tasks acceleration) limits, and time bounds pulled
 onto the loose optimum so that a bound is active. The reference is a much more
 expensive search: the improved PSO (20 x 200), then IPOPT from the PSO's answer,
-4,096 scaled random shapes, the rate shapes, the upper bounds and two random starts,
+4,096 scaled random shapes, the upper bounds and six random starts,
 every candidate checked by the test's independent checker (numpy.polynomial roots,
 none of the package's spline or peak code).
 

@@ -14,11 +14,12 @@ Two pools of shapes (the second is optional, ``n_rate_shapes``):
 - **rate shapes**, from the knots: segment k lasts as long as its slowest joint needs
   to cover its own rise at the rate limits, max_j max(|dq_kj| / v_j, sqrt(|dq_kj| /
   a_j), cbrt(|dq_kj| / j_j)), the two end segments (rest to rest) half as long again,
-  plus jittered copies. On 12 to 16 segments random shapes in the box land 40-100 %
-  above the optimum and the rate shapes 10-30 % (``benchmarks/bench_ipopt.py`` prints
-  both per problem), which saves IPOPT iterations. Both are near starts on the limit
-  surface; they do not replace the raw upper-bound and random starts, whose infeasible
-  paths reach basins the near starts miss (see :mod:`.solve`).
+  plus jittered copies. Measured by ``benchmarks/bench_ipopt.py`` (start total over the
+  certified optimum): random shapes 1.02-1.09 at 4 segments, 1.2-1.3 at 8, 1.6-1.7 at
+  12 and 16; rate shapes 1.001-1.03, 1.04-1.08 and 1.09-1.10 up to 12 segments, but on
+  the two 16-segment tasks none of them certified after clipping. Both are near starts
+  on the limit surface; they do not replace the raw upper-bound and random starts,
+  whose infeasible paths reach basins the near starts miss (see :mod:`.solve`).
 
 A scaled time outside the box is clipped; that changes the shape, so the scaled and
 clipped vector is scaled again (``RESCALE_PASSES`` times), and only the exact
