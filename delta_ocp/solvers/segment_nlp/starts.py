@@ -34,7 +34,6 @@ from ...check.scaling import SCALE_MARGIN
 from ...problem import SegmentTimeProblem
 
 __all__ = [
-    "DEFAULT_RATE_SHAPES",
     "DEFAULT_SCALED_SAMPLES",
     "rate_shape_starts",
     "rate_shapes",
@@ -43,9 +42,6 @@ __all__ = [
 
 #: Random shapes per solve: one batched exact evaluation (about a millisecond at 4 segments).
 DEFAULT_SCALED_SAMPLES = 256
-
-#: Rate shapes per solve when enabled (the knots' own timing and jittered copies).
-DEFAULT_RATE_SHAPES = 256
 
 #: Extra scale-and-clip passes after the first (a clipped time changes the shape).
 RESCALE_PASSES = 2
