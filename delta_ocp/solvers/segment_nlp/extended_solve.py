@@ -46,19 +46,23 @@ SCALE_ACCEPT = 1.0 + 1e-6
 
 @dataclass(frozen=True)
 class ExtendedSettings:
-    """What to free and how hard to search (validated by the registry's Options)."""
+    """What to free and how hard to search, with the run's seed.
+
+    Every field is required: the defaults and their validation live in one place,
+    :class:`~delta_ocp.solvers.ipopt_free.IPOPTFreeOptions`, whose fields these are.
+    """
 
     degrees: tuple[int, ...]
-    via_box_mm: tuple[tuple[float, ...], tuple[float, ...]] | None = None
-    lift_range_mm: tuple[float, float] | None = None
-    impose_clearance: bool = True
-    n_random_starts: int = 2
-    include_upper_start: bool = True
-    include_square_start: bool = True
-    max_rounds: int = 12
-    n_grid_intervals: int = 7
-    n_clearance_points: int = 24
-    seed: int = 0
+    via_box_mm: tuple[tuple[float, ...], tuple[float, ...]] | None
+    lift_range_mm: tuple[float, float] | None
+    impose_clearance: bool
+    n_random_starts: int
+    include_upper_start: bool
+    include_square_start: bool
+    max_rounds: int
+    n_grid_intervals: int
+    n_clearance_points: int
+    seed: int
 
 
 @dataclass(frozen=True)
