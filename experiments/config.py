@@ -88,6 +88,7 @@ __all__ = [
     "SolverConfig",
     "TaskConfig",
     "load_config",
+    "load_toml",
     "parse_config",
     "parse_robot",
     "read_config_text",
@@ -284,12 +285,17 @@ def read_config_text(path: str | Path) -> str:
     return text
 
 
-def parse_robot(text: str) -> RobotConfig:
-    """Return the validated [robot] table of TOML ``text`` (the rest is not checked)."""
+def load_toml(text: str) -> dict:
+    """Return the tables of TOML ``text``; ConfigError (one line) if it is not TOML."""
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except (tomllib.TOMLDecodeError, UnicodeError) as exc:
         raise ConfigError(f"config is not valid TOML: {exc}") from exc
+
+
+def parse_robot(text: str) -> RobotConfig:
+    """Return the validated [robot] table of TOML ``text`` (the rest is not checked)."""
+    data = load_toml(text)
     return _robot(data.get("robot", {}))
 
 
@@ -303,10 +309,7 @@ def parse_config(text: str) -> ExperimentConfig:
         problem is built (inverse kinematics of every point, the degree
         sequence, the limits) so nothing can fail later for a reason of input.
     """
-    try:
-        data = tomllib.loads(text)
-    except (tomllib.TOMLDecodeError, UnicodeError) as exc:
-        raise ConfigError(f"config is not valid TOML: {exc}") from exc
+    data = load_toml(text)
     if isinstance(data, dict) and "sweep" in data:
         raise ConfigError("this config has a [sweep] table: run it with `delta-ocp sweep`")
     _check_keys("", data, required={"name", "solvers"}, allowed={"plots", "robot"}, either=True)

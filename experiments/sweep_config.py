@@ -59,6 +59,7 @@ from .config import (
     _solvers,
     _unique_names,
     _wrap,
+    load_toml,
 )
 
 __all__ = [
@@ -198,10 +199,7 @@ def is_sweep_config(text: str) -> bool:
 
 def parse_sweep_config(text: str) -> SweepConfig:
     """Return the validated sweep config of TOML ``text``; ConfigError naming field and value."""
-    try:
-        data = tomllib.loads(text)
-    except (tomllib.TOMLDecodeError, UnicodeError) as exc:
-        raise ConfigError(f"config is not valid TOML: {exc}") from exc
+    data = load_toml(text)
     _check_keys("", data, required={"name", "sweep", "limits", "solvers"}, allowed={"plots"})
     name = _name("name", data["name"])
     plots = _bool("plots", data.get("plots", True))
