@@ -30,7 +30,12 @@ from _timing import machine
 
 import delta_ocp as dk
 from delta_ocp.problem import paper_problem
-from delta_ocp.solvers.segment_nlp.solve import LEGACY_STARTS, solve_ipopt
+from delta_ocp.solvers.segment_nlp.solve import (
+    _RATE_STREAM,
+    _SAMPLE_STREAM,
+    LEGACY_STARTS,
+    solve_ipopt,
+)
 from delta_ocp.solvers.segment_nlp.starts import rate_shape_starts, scaled_sample_starts
 
 PAPER_CASES = {
@@ -108,9 +113,13 @@ def measure(label: str, problem, repeats: int) -> dict:
 
 
 def _start_quality(problem, best: float) -> str:
-    """The two default starts' totals over the certified optimum (seed 0's pools)."""
+    """The two near starts' totals over the certified optimum (seed 0's pools)."""
     parts = []
-    for name, pool, stream in (("random", scaled_sample_starts, 1), ("rate", rate_shape_starts, 2)):
+    pools = (
+        ("random", scaled_sample_starts, _SAMPLE_STREAM),
+        ("rate", rate_shape_starts, _RATE_STREAM),
+    )
+    for name, pool, stream in pools:
         start = pool(problem, np.random.default_rng([0, stream]), 256, 1e-9)
         parts.append(f"{name} {start.sum() / best:.3f}" if start.size else f"{name} none")
     return "start / optimum: " + ", ".join(parts)

@@ -275,8 +275,7 @@ def _grid_values(coeffs, order: int, points, time):
     """p^(r)(s) / t^r at the fixed points, (P, J): one product with a constant matrix."""
     degree = coeffs.shape[0] - 1
     basis = np.array([derivative_row(degree, order, s) for s in points])
-    values = ca.mtimes(ca.DM(basis), coeffs)
-    return values if order == ANGLE_ORDER else values / time**order
+    return _in_time(ca.mtimes(ca.DM(basis), coeffs), order, time)
 
 
 def _grid_points(degree: int, order: int, segment: int, n_segments: int, grid) -> list[float]:
@@ -334,7 +333,11 @@ def _row_value(segment_coeffs, order: int, s, time):
     half the rows of the polynomial pair -L t^r <= p^(r) <= L t^r; t_k is bounded away
     from 0, so the division is smooth.
     """
-    value = _derivative_at(segment_coeffs, order, s)
+    return _in_time(_derivative_at(segment_coeffs, order, s), order, time)
+
+
+def _in_time(value, order: int, time):
+    """d^r q / d tau^r = p^(r)(s) / t^r from the normalised derivative (the angle as it is)."""
     return value if order == ANGLE_ORDER else value / time**order
 
 
