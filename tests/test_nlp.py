@@ -360,6 +360,26 @@ def test_solver_built_once_per_shape_and_silent(capfd):
     assert out == "" and err == ""
 
 
+def test_warm_solver_derivatives_equal_its_own_generation():
+    # The warm solver is handed the cold solver's derivative functions; they must give
+    # what the warm solver would have generated for itself, at any point.
+    import casadi as ca
+
+    from delta_ocp.solvers.segment_nlp.build import IPOPT_OPTIONS, WARM_START_OPTIONS
+
+    nlp = cached_segment_time_nlp((4, 3, 3, 4), (1, 2), 3, 7, 1)
+    own = ca.nlpsol(
+        "own", "ipopt", nlp.warm_solver.oracle(), {**IPOPT_OPTIONS, **WARM_START_OPTIONS}
+    )
+    rng = np.random.default_rng(7)
+    for name in ("nlp_grad_f", "nlp_jac_g", "nlp_hess_l"):
+        shared, generated = nlp.warm_solver.get_function(name), own.get_function(name)
+        args = [rng.normal(size=shared.size_in(i)) for i in range(shared.n_in())]
+        for a, b in zip(shared.call(args), generated.call(args), strict=True):
+            assert np.array_equal(a.sparsity().get_triplet(), b.sparsity().get_triplet())
+            np.testing.assert_array_equal(np.asarray(a.nonzeros()), np.asarray(b.nonzeros()))
+
+
 def test_first_build_reports_its_time():
     cached_segment_time_nlp.cache_clear()
     result = solve_ipopt(paper_problem(), n_random_starts=0)

@@ -34,7 +34,7 @@ from ...robot.geometry import DeltaGeometry
 from ...robot.kinematics_symbolic import build_fk_function, build_ik_function
 from ...trajectory.polynomial import companion_roots, derivative
 from ...trajectory.spline_system import condition_rows, symbolic_condition_residual
-from .build import ANGLE_ORDER, IPOPT_OPTIONS, WARM_START_OPTIONS, _grid_points, _row_value
+from .build import ANGLE_ORDER, _grid_points, _row_value, cold_and_warm_solvers
 
 __all__ = ["ExtendedNLP", "ExtendedShape", "cached_extended_nlp"]
 
@@ -293,11 +293,11 @@ def build_extended_nlp(shape: ExtendedShape) -> ExtendedNLP:
         ca.vec(clearance_slots),
     )
     nlp = {"x": x, "p": p, "f": ca.sum1(times), "g": ca.vertcat(equalities, *expressions)}
-    warm_options = {**IPOPT_OPTIONS, **WARM_START_OPTIONS}
+    solver, warm_solver = cold_and_warm_solvers("extended_nlp", nlp)
     return ExtendedNLP(
         shape=shape,
-        solver=ca.nlpsol("extended_nlp", "ipopt", nlp, dict(IPOPT_OPTIONS)),
-        warm_solver=ca.nlpsol("extended_nlp_warm", "ipopt", nlp, warm_options),
+        solver=solver,
+        warm_solver=warm_solver,
         n_unknowns=size,
         offsets=tuple(offsets),
         n_equalities=int(equalities.numel()),
