@@ -19,9 +19,9 @@ Names below are imported lazily on first use, so ``import delta_ocp`` stays chea
 from __future__ import annotations
 
 import importlib
-import logging
 
-logging.getLogger(__name__).addHandler(logging.NullHandler())
+# The NullHandler of the library's logger is installed by delta_ocp._logging, on the
+# first logger a module asks for: importing logging here would cost `delta-ocp ik` ~10 ms.
 
 __version__ = "0.1.0"
 

@@ -17,9 +17,9 @@ Modules, one concept each:
 """
 
 import importlib
-import logging
 
-logging.getLogger(__name__).addHandler(logging.NullHandler())
+# The NullHandler of the library's logger is installed by delta_ocp._logging, on the
+# first logger a module asks for: importing logging here would cost `delta-ocp ik` ~10 ms.
 
 __all__ = ["ConfigError", "ExperimentConfig", "load_config", "parse_config"]
 

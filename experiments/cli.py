@@ -24,10 +24,9 @@ pandas or matplotlib (``benchmarks/bench_cli_startup.py`` measures it).
 from __future__ import annotations
 
 import argparse
-import logging
 import os
 import sys
-from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -45,14 +44,16 @@ from .config import (
 )
 from .sweep_cli import add_sweep_parser, command_sweep
 
+if TYPE_CHECKING:
+    from pathlib import Path
+
 __all__ = ["default_config_text", "main", "resolve_config"]
 
-logger = logging.getLogger("experiments")
-
 DEFAULT_CONFIG = "paper"
-#: The shipped configs: package data beside this module. A plain path, not
-#: importlib.resources, which imports tempfile, zipfile and random (25-70 ms of `ik`).
-SHIPPED_CONFIG_FOLDER = Path(__file__).resolve().parent / "configs"
+#: The shipped configs: package data beside this module. A plain os.path, neither
+#: importlib.resources, which imports tempfile, zipfile and random (25-70 ms of `ik`), nor
+#: pathlib (about 10 ms with the urllib.parse it imports): `ik` needs neither.
+SHIPPED_CONFIG_FOLDER = os.path.join(os.path.dirname(os.path.realpath(__file__)), "configs")
 #: Test hook: stop a ``run`` after this many new rows, as an interrupt would.
 STOP_AFTER_ENV = "DELTA_OCP_STOP_AFTER_ROWS"
 EXIT_WRITE_FAILED = 1
@@ -70,12 +71,14 @@ class _Parser(argparse.ArgumentParser):
 
 def shipped_configs() -> list[str]:
     """Names of the configs shipped in ``experiments/configs``."""
-    return sorted(p.stem for p in SHIPPED_CONFIG_FOLDER.glob("*.toml"))
+    names = os.listdir(SHIPPED_CONFIG_FOLDER)
+    return sorted(name.removesuffix(".toml") for name in names if name.endswith(".toml"))
 
 
 def default_config_text(name: str = DEFAULT_CONFIG) -> str:
     """Return the text of the shipped config ``name`` (package data, any working directory)."""
-    return (SHIPPED_CONFIG_FOLDER / f"{name}.toml").read_text(encoding="utf-8")
+    with open(os.path.join(SHIPPED_CONFIG_FOLDER, f"{name}.toml"), encoding="utf-8") as file:
+        return file.read()
 
 
 def resolve_config(spec: str | None) -> tuple[ExperimentConfig, str]:
@@ -88,21 +91,18 @@ def config_source(spec: str | None) -> tuple[str, str]:
     """Return (TOML text, description) for a path, a shipped config's name, or None."""
     if spec is None:
         return default_config_text(), f"shipped config {DEFAULT_CONFIG!r}"
-    path = Path(spec)
-    if _is_file(path):
-        return read_config_text(path), str(path)
-    if not path.suffix and spec in shipped_configs():
+    if _is_file(spec):
+        return read_config_text(spec), os.path.normpath(spec)
+    if not os.path.splitext(spec)[1] and spec in shipped_configs():
         return default_config_text(spec), f"shipped config {spec!r}"
     raise ConfigError(
         f"config {spec!r} is neither a file nor a shipped config ({', '.join(shipped_configs())})"
     )
 
 
-def _is_file(path: Path) -> bool:
-    try:
-        return path.is_file()
-    except (OSError, ValueError):  # e.g. a NUL byte or an over-long name
-        return False
+def _is_file(path: str | Path) -> bool:
+    # os.path.isfile answers False for a NUL byte or an over-long name too (no exception).
+    return os.path.isfile(path)
 
 
 def _build_parser() -> argparse.ArgumentParser:
@@ -192,6 +192,8 @@ def _stop_after_rows() -> int | None:
 
 def output_folder(out: str | None, config_name: str) -> Path:
     """The run's folder: ``--out`` (never empty) or ``results/<config name>``."""
+    from pathlib import Path
+
     if out is None:
         return Path("results") / config_name
     if not out.strip():
@@ -200,6 +202,9 @@ def output_folder(out: str | None, config_name: str) -> Path:
 
 
 def _command_run(args, argv) -> int:
+    import logging
+    from pathlib import Path
+
     from .runner import run_experiment, sigterm_as_interrupt
     from .tables import SUMMARY_FILE
 
@@ -209,7 +214,7 @@ def _command_run(args, argv) -> int:
     config, source = resolve_config(args.config)
     out_dir = output_folder(args.out, config.name)
     stop_after = _stop_after_rows()
-    logger.info("running %s into %s", source, out_dir)
+    logging.getLogger("experiments").info("running %s into %s", source, out_dir)
     config_path = Path(args.config) if args.config and Path(args.config).is_file() else None
     import matplotlib
 
@@ -364,6 +369,8 @@ def _joint_range_line(problem, certificate) -> str:
 
 
 def _configure_logging(verbosity: int) -> None:
+    import logging  # here: `ik` logs nothing and need not import it
+
     level = logging.WARNING if verbosity <= 0 else logging.INFO if verbosity == 1 else logging.DEBUG
     handler = logging.StreamHandler(sys.stderr)
     handler.setFormatter(logging.Formatter("%(levelname)s %(name)s: %(message)s"))
@@ -382,7 +389,9 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse exits on --help and on usage errors
         return int(exc.code or 0)
-    _configure_logging(args.verbose + args.verbose_sub)
+    verbosity = args.verbose + args.verbose_sub
+    if args.command != "ik" or verbosity > 0:  # ik logs nothing: no handler, no logging import
+        _configure_logging(verbosity)
     try:
         if args.command == "run":
             return _command_run(args, argv)

@@ -61,11 +61,11 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+import os
 import re
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
-from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -76,6 +76,8 @@ from delta_ocp.tasks.clearance import ClearancePlane
 # The problem, the registry and the families are imported where they are used:
 # `delta-ocp ik` reads only [robot] (parse_robot) and must start in a tenth of a second.
 if TYPE_CHECKING:
+    from pathlib import Path
+
     from delta_ocp.check.limits import KinematicLimits
     from delta_ocp.problem import SegmentTimeProblem
 
@@ -270,9 +272,10 @@ def load_config(path: str | Path) -> ExperimentConfig:
 
 def read_config_text(path: str | Path) -> str:
     """Return a config file's text; ConfigError if it cannot be read or is not UTF-8."""
-    path = Path(path)
+    path = os.fspath(path)  # no pathlib here: `delta-ocp ik` reads its config through this
     try:
-        data = path.read_bytes()
+        with open(path, "rb") as file:
+            data = file.read()
     except OSError as exc:
         raise ConfigError(f"config {str(path)!r} cannot be read: {exc.strerror}") from exc
     try:

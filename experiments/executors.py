@@ -22,12 +22,14 @@ import concurrent.futures
 import logging
 from collections.abc import Callable, Collection
 
+from delta_ocp._logging import get_logger
+
 from .config import ConfigError
 from .workers import effective_jobs, end_workers, process_pool
 
 __all__ = ["DaskExecutor", "LocalExecutor", "make_executor"]
 
-logger = logging.getLogger(__name__)
+logger = get_logger(__name__)
 
 #: How long a sweep waits for the first worker of an external Dask scheduler.
 DASK_WORKER_WAIT_S = 60.0

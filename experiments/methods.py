@@ -17,12 +17,12 @@ Written by ``write_tables`` for every config with an ``ocp`` solver (``beyond.to
 
 from __future__ import annotations
 
-import logging
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from delta_ocp._logging import get_logger
 from delta_ocp.check.lower_bound import per_joint_lower_bound
 from delta_ocp.trajectory.piecewise import PiecewisePolynomial
 
@@ -30,7 +30,7 @@ from .config import ExperimentConfig
 
 __all__ = ["best_motion", "has_methods", "methods_table", "write_methods"]
 
-logger = logging.getLogger(__name__)
+logger = get_logger(__name__)
 
 METHODS_CSV = "methods.csv"
 METHODS_MD = "methods.md"

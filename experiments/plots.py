@@ -22,13 +22,13 @@ Axes; :func:`write_plots` composes them into the paper's figures:
 
 from __future__ import annotations
 
-import logging
 from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 
 from delta_ocp import forward_kinematics, jacobian
+from delta_ocp._logging import get_logger
 from delta_ocp.problem import SegmentTimeProblem
 from delta_ocp.trajectory.piecewise import PiecewisePolynomial
 from delta_ocp.trajectory.spline import JointSpline
@@ -46,7 +46,7 @@ __all__ = [
     "write_plots",
 ]
 
-logger = logging.getLogger(__name__)
+logger = get_logger(__name__)
 
 JOINT_COLOURS = ("tab:blue", "tab:orange", "tab:green")
 _QUANTITIES = {

@@ -11,7 +11,6 @@ one-by-one rows; each row's ``wall_time_s`` is its share of the joint run.
 from __future__ import annotations
 
 import contextlib
-import logging
 import math
 import os
 import shutil
@@ -25,6 +24,7 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from delta_ocp._logging import get_logger
 from delta_ocp.problem import SegmentTimeProblem
 from delta_ocp.solvers.registry import solve, solve_seeds
 
@@ -53,7 +53,7 @@ __all__ = [
     "sigterm_as_interrupt",
 ]
 
-logger = logging.getLogger(__name__)
+logger = get_logger(__name__)
 
 CONFIG_COPY = "config.toml"
 #: Held (flock) by the run writing the folder; see :func:`folder_lock`.

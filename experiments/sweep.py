@@ -26,13 +26,14 @@ continues from its last row.
 from __future__ import annotations
 
 import heapq
-import logging
 import math
 import shutil
 import time
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
+
+from delta_ocp._logging import get_logger
 
 from . import provenance
 from .config import ConfigError
@@ -53,7 +54,7 @@ from .sweep_units import columns, failed_row, run_chunk
 
 __all__ = ["SweepOutcome", "run_sweep"]
 
-logger = logging.getLogger(__name__)
+logger = get_logger(__name__)
 
 #: A chunk never holds more units than this (a slow unit then delays few others).
 MAX_CHUNK_UNITS = 256

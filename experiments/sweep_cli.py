@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .config import ConfigError
+
+if TYPE_CHECKING:
+    from pathlib import Path
 
 __all__ = ["add_sweep_parser", "command_sweep"]
 
@@ -52,6 +55,8 @@ def add_sweep_parser(commands) -> None:
 
 
 def _config_text(spec: str) -> tuple[str, Path | None]:
+    from pathlib import Path  # here: `delta-ocp ik` imports this module and needs no pathlib
+
     from .cli import _is_file, default_config_text, shipped_configs
 
     path = Path(spec)

@@ -18,13 +18,13 @@ can be regenerated without re-running:
 
 from __future__ import annotations
 
-import logging
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from delta_ocp import inverse_kinematics
+from delta_ocp._logging import get_logger
 from delta_ocp.check.lower_bound import per_joint_lower_bound
 
 from . import paper
@@ -42,7 +42,7 @@ __all__ = [
     "write_tables",
 ]
 
-logger = logging.getLogger(__name__)
+logger = get_logger(__name__)
 
 SUMMARY_FILE = "summary.csv"
 TABLE2_FILE = "table2_joint_angles.csv"

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
-import logging
 import multiprocessing
 import os
 import signal
@@ -32,7 +31,9 @@ __all__ = [
     "worker_pool",
 ]
 
-logger = logging.getLogger(__name__)
+from delta_ocp._logging import get_logger
+
+logger = get_logger(__name__)
 
 #: ``--jobs`` is capped at this many workers per core: more only costs memory and forks.
 MAX_JOBS_PER_CORE = 4

@@ -5,7 +5,8 @@ from __future__ import annotations
 import subprocess
 import sys
 
-HEAVY = ("pandas", "matplotlib", "casadi", "scipy", "tqdm", "pso")
+# logging: ik logs nothing, and the libraries' NullHandlers come with their first logger.
+HEAVY = ("pandas", "matplotlib", "casadi", "scipy", "tqdm", "pso", "logging")
 HEAVY_OWN = ("experiments.runner", "experiments.tables", "delta_ocp.problem", "delta_ocp.solvers")
 
 PROBE = f"""
@@ -26,3 +27,16 @@ def test_ik_imports_neither_solvers_nor_runner_nor_plotting():
     ).stdout.splitlines()
     assert out[0].startswith("point (0, 0, 750) mm -> joint angles (deg): -12.7617")
     assert out[-1] == "0 []"
+
+
+def test_library_loggers_get_their_null_handler_on_first_use():
+    probe = (
+        "import logging, sys\n"
+        "import delta_ocp.solvers.segment_nlp.solve, experiments.runner\n"
+        "print([type(h).__name__ for name in ('delta_ocp', 'experiments')"
+        " for h in logging.getLogger(name).handlers])\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, check=True, timeout=60
+    ).stdout
+    assert out.strip() == "['NullHandler', 'NullHandler']"

@@ -27,7 +27,6 @@ gets infinite row bounds, so one build also serves every round of the exchange.
 
 from __future__ import annotations
 
-import logging
 import time
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -35,6 +34,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
+from ..._logging import get_logger
 from ...trajectory.polynomial import (
     companion_roots,
     derivative,
@@ -55,7 +55,7 @@ __all__ = [
     "cold_and_warm_solvers",
 ]
 
-logger = logging.getLogger(__name__)
+logger = get_logger(__name__)
 
 #: Uniform grid s = i / DEFAULT_GRID_INTERVALS per segment (0, 1 and 6 interior points).
 DEFAULT_GRID_INTERVALS = 7

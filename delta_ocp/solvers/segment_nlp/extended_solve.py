@@ -18,12 +18,12 @@ upper-bound times and random times with the free coefficients of the problem's r
 from __future__ import annotations
 
 import dataclasses
-import logging
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
+from ..._logging import get_logger
 from ...analysis.cartesian import cartesian_metrics
 from ...check.certificate import FEASIBILITY_TOLERANCE, certify
 from ...check.scaling import scaling_factor
@@ -36,7 +36,7 @@ from .extended import ExtendedNLP, ExtendedShape, cached_extended_nlp
 
 __all__ = ["ExtendedAnswer", "ExtendedSettings", "solve_extended"]
 
-logger = logging.getLogger(__name__)
+logger = get_logger(__name__)
 
 _SOLVED = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
 

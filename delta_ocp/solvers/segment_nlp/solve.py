@@ -44,7 +44,6 @@ point found.
 
 from __future__ import annotations
 
-import logging
 import math
 import numbers
 import time
@@ -52,6 +51,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from ..._logging import get_logger
 from ...check.certificate import FEASIBILITY_TOLERANCE
 from ...check.scaling import certify_by_scaling
 from ...errors import DeltaOCPError
@@ -76,7 +76,7 @@ __all__ = [
     "solve_ipopt",
 ]
 
-logger = logging.getLogger(__name__)
+logger = get_logger(__name__)
 
 #: The start policy before the scaled start (1 + 3 starts, each from a point far from
 #: the optimum): about 4x to 10x slower, kept for benchmarks and as a cross-check.
