@@ -22,6 +22,8 @@ import time
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 
+from delta_ocp._logging import get_logger
+
 __all__ = [
     "MAX_JOBS_PER_CORE",
     "completed",
@@ -30,8 +32,6 @@ __all__ = [
     "process_pool",
     "worker_pool",
 ]
-
-from delta_ocp._logging import get_logger
 
 logger = get_logger(__name__)
 
