@@ -211,6 +211,33 @@ def singular_pose(theta1_deg: float, tilt_deg: float) -> tuple[np.ndarray, np.nd
     return point, angles
 
 
+def test_screened_condition_numbers_decide_like_the_svd():
+    # The Jacobian screens with the closed-form Frobenius condition number and takes the
+    # SVD only near the threshold: the verdict must be numpy's 2-norm verdict, including
+    # matrices right around SINGULAR_CONDITION_NUMBER and exactly singular ones.
+    from delta_ocp.robot.kinematics import SINGULAR_CONDITION_NUMBER, _condition_numbers
+
+    rng = np.random.default_rng(5)
+    count = 20_000
+    left, _ = np.linalg.qr(rng.normal(size=(count, 3, 3)))
+    right, _ = np.linalg.qr(rng.normal(size=(count, 3, 3)))
+    wanted = 10.0 ** rng.uniform(0.0, 10.0, count)  # cond_2 from 1 to 1e10, threshold 1e8
+    middle = 10.0 ** rng.uniform(-1.0, 0.0, count)
+    sigma = np.stack([np.ones(count), np.maximum(middle, 1.0 / wanted), 1.0 / wanted], axis=1)
+    matrices = left @ (sigma[:, :, None] * right)
+    matrices[:10, :, 2] = matrices[:10, :, 0]  # singular
+    exact = np.linalg.cond(matrices)
+    screened = _condition_numbers(matrices.copy())
+    threshold = SINGULAR_CONDITION_NUMBER
+    assert np.array_equal(screened > threshold, exact > threshold)
+    assert np.sum(np.abs(np.log10(exact / threshold)) < 0.3) > 500  # many near the threshold
+    # Far from the threshold the screen's value is an upper bound within sqrt(3)^2.
+    far = exact < threshold / 100.0
+    assert np.sum(far) > 10_000
+    assert np.all(screened[far] >= exact[far] * (1 - 1e-9))
+    assert np.all(screened[far] <= 3.0 * exact[far] * (1 + 1e-9))
+
+
 @pytest.mark.parametrize(("theta1_deg", "tilt_deg"), [(50.0, 80.0), (70.0, 70.0), (80.0, 70.0)])
 def test_serial_singularity_is_detected(theta1_deg, tilt_deg):
     point, angles = singular_pose(theta1_deg, tilt_deg)

@@ -103,7 +103,8 @@ def cartesian_metrics(trajectory, key_points_mm, geometry, clearance=None) -> Ca
     lift = lift / np.linalg.norm(lift)
     heights = (points - key_points[0]) @ lift
     deviation = distance_to_polyline_mm(points, key_points)
-    velocity = np.einsum("nij,nj->ni", jacobian(angles, geometry), trajectory.velocity(times))
+    jacobians = jacobian(angles, geometry, points_mm=points)
+    velocity = np.einsum("nij,nj->ni", jacobians, trajectory.velocity(times))
     chords = np.linalg.norm(np.diff(points, axis=0), axis=1)
     return CartesianMetrics(
         peak_height_mm=float(np.max(heights)),

@@ -286,16 +286,25 @@ def forward_kinematics(
 
 
 def jacobian(
-    angles_rad, geometry: DeltaGeometry = PAPER_GEOMETRY, *, assembly: int = PAPER_ASSEMBLY
+    angles_rad,
+    geometry: DeltaGeometry = PAPER_GEOMETRY,
+    *,
+    assembly: int = PAPER_ASSEMBLY,
+    points_mm=None,
 ) -> np.ndarray:
     """Return J (mm/rad), shape (N, 3, 3), with Cartesian velocity = J @ joint rates.
 
     From the loop closures |p - C_i(theta_i)|^2 = L2^2: ``J_p p_dot + J_theta theta_dot = 0``
     so ``J = -J_p^{-1} J_theta``. Raises :class:`SingularityError` where J_p (parallel
     singularity) or J_theta (serial singularity) is numerically singular.
+    ``points_mm`` (N, 3), if given, must be ``forward_kinematics(angles_rad, geometry,
+    assembly=assembly)``: a caller that has the points saves computing them again.
     """
     angles = np.atleast_2d(np.asarray(angles_rad, dtype=float))
-    points = forward_kinematics(angles, geometry, assembly=assembly)
+    if points_mm is None:
+        points = forward_kinematics(angles, geometry, assembly=assembly)
+    else:
+        points = np.atleast_2d(np.asarray(points_mm, dtype=float))
     centres = elbow_centres_mm(angles, geometry)
     rods = points[:, None, :] - centres  # (N, arm, xyz)
     l1 = geometry.upper_arm_mm
@@ -309,7 +318,7 @@ def jacobian(
         axis=-1,
     )
     j_theta = -np.einsum("nak,nak->na", rods, d_centres)
-    cond_p = np.linalg.cond(rods)
+    cond_p = _condition_numbers(rods)
     parallel = cond_p > SINGULAR_CONDITION_NUMBER
     # |J_theta_i| = L1 L2 |cos(angle between rod i and elbow i's velocity)|: compare with
     # L1 L2, not with the other arms, so that all three arms singular at once (e.g. all
@@ -328,3 +337,34 @@ def jacobian(
             f"joint angles {np.degrees(angles[bad]).round(6).tolist()} deg are singular ({kind})"
         )
     return -np.linalg.solve(rods, j_theta[:, :, None] * np.eye(3)[None])
+
+
+def _frobenius_condition(matrices: np.ndarray) -> np.ndarray:
+    """Return |A|_F |A^-1|_F of (N, 3, 3) matrices, inf where det A = 0 (closed form)."""
+    (a, b, c), (d, e, f), (g, h, i) = ([matrices[:, r, k] for k in range(3)] for r in range(3))
+    adjugate = (
+        e * i - f * h, c * h - b * i, b * f - c * e,
+        f * g - d * i, a * i - c * g, c * d - a * f,
+        d * h - e * g, b * g - a * h, a * e - b * d,
+    )  # fmt: skip
+    det = a * adjugate[0] + b * adjugate[3] + c * adjugate[6]
+    adjugate_norm = np.sqrt(sum(entry * entry for entry in adjugate))
+    norm = np.sqrt(np.einsum("nij,nij->n", matrices, matrices))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(det != 0.0, norm * adjugate_norm / np.abs(det), np.inf)
+
+
+def _condition_numbers(matrices: np.ndarray) -> np.ndarray:
+    """Return the 2-norm condition numbers of (N, 3, 3) matrices, exact where it matters.
+
+    The SVD of every matrix (``np.linalg.cond``) was half the cost of a Jacobian; the
+    Frobenius condition number, in closed form, bounds it from above (cond_2 <= cond_F),
+    so the SVD is needed only where cond_F comes near the singularity threshold (within
+    a factor of 2: the closed form's own error is about cond x 1e-16 relative). Elsewhere
+    cond_F stands in: the test ``cond > SINGULAR_CONDITION_NUMBER`` is false either way.
+    """
+    condition = _frobenius_condition(matrices)
+    suspect = ~(condition <= SINGULAR_CONDITION_NUMBER / 2.0)  # NaN or inf included
+    if np.any(suspect):
+        condition[suspect] = np.linalg.cond(matrices[suspect])
+    return condition
