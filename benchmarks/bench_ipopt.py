@@ -12,7 +12,10 @@ too); "old" is the policy before the scaled start (``LEGACY_STARTS``: upper boun
 the NLPs the first solve needed (every slot-layer capacity; corrected and first-order
 rows are separate builds), then the median wall time over the repeats of each policy,
 with the certified totals, the relative gap of the default to the best policy, and
-how far the two near starts are from the optimum.
+how far the two near starts are from the optimum. Last, per segment count and for
+slot-layer capacities 1 and 4, one NLP's whole build beside the construction of its
+warm solver with derivatives of its own against the cold solver's, reused (the build's
+choice).
 
 The problems: the paper's four cases, then for each segment count random reachable
 tasks (forward kinematics of random joint angles, 4-3-...-3-4, random velocity limits
@@ -30,6 +33,12 @@ from _timing import machine
 
 import delta_ocp as dk
 from delta_ocp.problem import paper_problem
+from delta_ocp.solvers.segment_nlp.build import (
+    _DERIVATIVE_OPTIONS,
+    IPOPT_OPTIONS,
+    WARM_START_OPTIONS,
+    build_segment_time_nlp,
+)
 from delta_ocp.solvers.segment_nlp.solve import (
     _RATE_STREAM,
     _SAMPLE_STREAM,
@@ -131,6 +140,29 @@ def _median_built(build_times) -> float:
     return float(np.median(built)) if built else float("nan")
 
 
+def warm_solver_construction(n_segments: int, capacity: int, repeats: int) -> str:
+    """The warm nlpsol built with its own derivatives against the cold one's, side by side."""
+    import casadi as ca
+
+    degrees = (4, *(3,) * (n_segments - 2), 4)
+    nlp = build_segment_time_nlp(degrees, (1, 2), n_slot_layers=capacity)
+    oracle, warm = nlp.solver.oracle(), {**IPOPT_OPTIONS, **WARM_START_OPTIONS}
+    shared = {key: nlp.solver.get_function(name) for key, name in _DERIVATIVE_OPTIONS.items()}
+    own, reused = [], []
+    for _ in range(repeats):  # alternate, so both see the same load
+        start = time.perf_counter()
+        ca.nlpsol("own", "ipopt", oracle, warm)
+        own.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        ca.nlpsol("shared", "ipopt", oracle, {**warm, **shared})
+        reused.append(time.perf_counter() - start)
+    return (
+        f"  n={n_segments:2d} capacity {capacity}: whole build {nlp.build_time_s * 1e3:6.0f} ms;"
+        f" warm solver own derivatives {min(own) * 1e3:6.1f} ms, shared {min(reused) * 1e3:6.1f}"
+        f" ms ({min(own) / min(reused):.1f}x)"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--repeats", type=int, default=3)
@@ -168,6 +200,13 @@ def main() -> None:
             f" {old / new:5.1f}x;"
             f" build {build_new:6.0f} | {build_old:6.0f}"
         )
+    print(
+        "\nbuild of one NLP (expressions, cold solver, warm solver reusing the cold one's"
+        " gradient, Jacobian and Hessian) and the warm solver alone, min of the repeats:"
+    )
+    for n in args.segments:
+        for capacity in (1, 4):
+            print(warm_solver_construction(n, capacity, args.repeats))
 
 
 if __name__ == "__main__":
