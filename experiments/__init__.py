@@ -4,6 +4,9 @@ Modules, one concept each:
 
 - :mod:`~experiments.config`: TOML -> validated frozen dataclasses (schema and defaults
   in its docstring and in ``configs/README.md``); every case's problem is built at load.
+- :mod:`~experiments.config_fields`: the field validators (one-line ConfigError naming
+  the field and the value) shared by the run and sweep configs.
+- :mod:`~experiments.robot_config`: the [robot] table (all that ``delta-ocp ik`` reads).
 - :mod:`~experiments.runner`: plan case × solver × seed runs, execute them (``jobs``
   processes), resumable.
 - :mod:`~experiments.store`: the durable run journal (``runs.csv``, ``histories.jsonl``).

@@ -33,19 +33,17 @@ import numpy as np
 from delta_ocp.errors import DeltaOCPError
 from delta_ocp.robot.kinematics import inverse_kinematics
 
-# The config module imports NumPy and the kinematics only (what `ik` needs); the runner,
-# the solvers, pandas and matplotlib are imported by the commands that use them.
-from .config import (
-    ConfigError,
-    ExperimentConfig,
-    parse_config,
-    parse_robot,
-    read_config_text,
-)
+# `ik` reads [robot] only: the field validators and the robot table, not the case records
+# of .config; the runner, the solvers, pandas and matplotlib are imported by the commands
+# that use them.
+from .config_fields import ConfigError, read_config_text
+from .robot_config import parse_robot
 from .sweep_cli import add_sweep_parser, command_sweep
 
 if TYPE_CHECKING:
     from pathlib import Path
+
+    from .config import ExperimentConfig
 
 __all__ = ["default_config_text", "main", "resolve_config"]
 
@@ -83,6 +81,8 @@ def default_config_text(name: str = DEFAULT_CONFIG) -> str:
 
 def resolve_config(spec: str | None) -> tuple[ExperimentConfig, str]:
     """Return (config, description) for a path, a shipped config's name, or None (the default)."""
+    from .config import parse_config
+
     text, description = config_source(spec)
     return parse_config(text), description
 

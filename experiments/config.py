@@ -59,11 +59,6 @@ tasks first, then limit sets, as written in the file.
 from __future__ import annotations
 
 import dataclasses
-import math
-import numbers
-import os
-import re
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
@@ -72,6 +67,20 @@ import numpy as np
 
 from delta_ocp import DeltaGeometry, DeltaOCPError, inverse_kinematics
 from delta_ocp.tasks.clearance import ClearancePlane
+
+from .config_fields import (
+    _NAME_PATTERN,
+    ConfigError,
+    _bool,
+    _check_keys,
+    _name,
+    _number,
+    _numbers,
+    _wrap,
+    load_toml,
+    read_config_text,
+)
+from .robot_config import RobotConfig, _robot, parse_robot
 
 # The problem, the registry and the families are imported where they are used:
 # `delta-ocp ik` reads only [robot] (parse_robot) and must start in a tenth of a second.
@@ -105,37 +114,9 @@ MAX_SEEDS = 100_000
 #: At most this many segments per task: the spline system's structure holds
 #: (n - 1) x (4n + 2)^2 floats twice (16 MB at 50), and no pick-and-place path needs more.
 MAX_SEGMENTS = 50
-_NAME_PATTERN = re.compile(r"^[A-Za-z0-9_.]+$")
-
-
-class ConfigError(ValueError):
-    """An invalid configuration; the message names the field and the value."""
 
 
 # --- records ---------------------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class RobotConfig:
-    """Delta robot geometry, mm and degrees (defaults: the paper's robot)."""
-
-    base_radius_mm: float = 205.0
-    effector_radius_mm: float = 50.0
-    upper_arm_mm: float = 400.0
-    lower_arm_mm: float = 1000.0
-    joint_limits_deg: tuple[float, float] = (-40.0, 80.0)
-    arm_angles_deg: tuple[float, float, float] = (0.0, 120.0, 240.0)
-
-    def geometry(self) -> DeltaGeometry:
-        """Return the :class:`DeltaGeometry` (radians inside)."""
-        return DeltaGeometry.from_degrees(
-            self.base_radius_mm,
-            self.effector_radius_mm,
-            self.upper_arm_mm,
-            self.lower_arm_mm,
-            arm_angles_deg=self.arm_angles_deg,
-            joint_limits_deg=self.joint_limits_deg,
-        )
 
 
 @dataclass(frozen=True)
@@ -270,38 +251,6 @@ def load_config(path: str | Path) -> ExperimentConfig:
     return parse_config(read_config_text(path))
 
 
-def read_config_text(path: str | Path) -> str:
-    """Return a config file's text; ConfigError if it cannot be read or is not UTF-8."""
-    path = os.fspath(path)  # no pathlib here: `delta-ocp ik` reads its config through this
-    try:
-        with open(path, "rb") as file:
-            data = file.read()
-    except OSError as exc:
-        raise ConfigError(f"config {str(path)!r} cannot be read: {exc.strerror}") from exc
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as exc:  # TOML is UTF-8 by definition (binary, Latin-1, ...)
-        raise ConfigError(
-            f"config {str(path)!r} is not UTF-8 text: byte {data[exc.start]:#04x} at offset "
-            f"{exc.start}"
-        ) from None
-    return text
-
-
-def load_toml(text: str) -> dict:
-    """Return the tables of TOML ``text``; ConfigError (one line) if it is not TOML."""
-    try:
-        return tomllib.loads(text)
-    except (tomllib.TOMLDecodeError, UnicodeError) as exc:
-        raise ConfigError(f"config is not valid TOML: {exc}") from exc
-
-
-def parse_robot(text: str) -> RobotConfig:
-    """Return the validated [robot] table of TOML ``text`` (the rest is not checked)."""
-    data = load_toml(text)
-    return _robot(data.get("robot", {}))
-
-
 def parse_config(text: str) -> ExperimentConfig:
     """Return the validated config of TOML ``text``.
 
@@ -329,93 +278,6 @@ def parse_config(text: str) -> ExperimentConfig:
         for case in config.cases
     }
     return dataclasses.replace(config, problems=problems)
-
-
-def _check_keys(where, table, *, required, allowed, either=False) -> None:
-    if not isinstance(table, dict):
-        raise ConfigError(f"{where or 'config'} must be a table, got {table!r}")
-    prefix = f"{where}." if where else ""
-    known = set(required) | set(allowed)
-    if either:
-        known |= {"task", "tasks", "limits"}
-    for key in table:
-        if key not in known:
-            raise ConfigError(
-                f"{prefix}{key} is not a known key (known: {', '.join(sorted(known))})"
-            )
-    for key in sorted(required):
-        if key not in table:
-            raise ConfigError(f"{prefix}{key} is required but missing")
-
-
-def _wrap(field, build):
-    """Call ``build()``, turning a package input error into a ConfigError naming ``field``."""
-    try:
-        return build()
-    except (DeltaOCPError, ValueError, TypeError) as exc:
-        raise ConfigError(f"{field}: {exc}") from exc
-
-
-def _name(field, value) -> str:
-    # "." and ".." match the pattern but are not names: as a folder they escape results/<name>.
-    if not isinstance(value, str) or not _NAME_PATTERN.match(value) or value in {".", ".."}:
-        raise ConfigError(
-            f"{field} must be a name of letters, digits, _ or . (not . or ..), got {value!r}"
-        )
-    return value
-
-
-def _bool(field, value) -> bool:
-    if not isinstance(value, bool):
-        raise ConfigError(f"{field} must be true or false, got {value!r}")
-    return value
-
-
-def _number(field, value, *, positive=False) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        raise ConfigError(f"{field} must be a number, got {value!r}")
-    try:
-        value = float(value)
-    except OverflowError:  # a TOML integer beyond float range, e.g. 10**400
-        raise ConfigError(
-            f"{field} must be finite, got an integer of {len(str(value))} digits"
-        ) from None
-    if not math.isfinite(value):
-        raise ConfigError(f"{field} must be finite, got {value!r}")
-    if positive and value <= 0.0:
-        raise ConfigError(f"{field} must be > 0, got {value:g}")
-    return value
-
-
-def _numbers(field, value, length) -> tuple[float, ...]:
-    if not isinstance(value, list) or len(value) != length:
-        raise ConfigError(f"{field} must be a list of {length} numbers, got {value!r}")
-    return tuple(_number(f"{field}[{i}]", v) for i, v in enumerate(value))
-
-
-def _robot(table) -> RobotConfig:
-    fields = {f.name for f in dataclasses.fields(RobotConfig)}
-    _check_keys("robot", table, required=set(), allowed=fields)
-    values = {}
-    for key in ("base_radius_mm", "upper_arm_mm", "lower_arm_mm"):
-        if key in table:
-            values[key] = _number(f"robot.{key}", table[key], positive=True)
-    if "effector_radius_mm" in table:
-        values["effector_radius_mm"] = _number(
-            "robot.effector_radius_mm", table["effector_radius_mm"]
-        )
-        if values["effector_radius_mm"] < 0.0:
-            raise ConfigError(
-                f"robot.effector_radius_mm must be >= 0, got {values['effector_radius_mm']:g}"
-            )
-    if "joint_limits_deg" in table:
-        low, high = _numbers("robot.joint_limits_deg", table["joint_limits_deg"], 2)
-        if not low < high:
-            raise ConfigError(f"robot.joint_limits_deg must have lower < upper, got {[low, high]}")
-        values["joint_limits_deg"] = (low, high)
-    if "arm_angles_deg" in table:
-        values["arm_angles_deg"] = _numbers("robot.arm_angles_deg", table["arm_angles_deg"], 3)
-    return RobotConfig(**values)
 
 
 def _table_list(data, single: str, plural: str) -> list[tuple[str, dict]]:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import TYPE_CHECKING
 
-from .config import ConfigError
+from .config_fields import ConfigError
 
 if TYPE_CHECKING:
     from pathlib import Path

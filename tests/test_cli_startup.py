@@ -17,7 +17,7 @@ loaded = sorted(
     m for m in sys.modules
     if m.split(".")[0] in {HEAVY!r} or m.startswith({HEAVY_OWN!r})
 )
-print(code, loaded)
+print(code, loaded, "experiments.config" in sys.modules)
 """
 
 
@@ -26,7 +26,8 @@ def test_ik_imports_neither_solvers_nor_runner_nor_plotting():
         [sys.executable, "-c", PROBE], capture_output=True, text=True, check=True, timeout=60
     ).stdout.splitlines()
     assert out[0].startswith("point (0, 0, 750) mm -> joint angles (deg): -12.7617")
-    assert out[-1] == "0 []"
+    # [robot] is read by experiments.robot_config: the case records (.config) stay unloaded.
+    assert out[-1] == "0 [] False"
 
 
 def test_library_loggers_get_their_null_handler_on_first_use():
