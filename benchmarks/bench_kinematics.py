@@ -1,4 +1,10 @@
-"""Numeric IK / FK throughput vs CasADi Function evaluation.
+"""Numeric IK / FK throughput vs CasADi Function evaluation; the Jacobian's cost.
+
+Then the Jacobian as it is (singularity screened by the closed-form Frobenius
+condition number, the SVD only near the threshold) against the same Jacobian with
+``np.linalg.cond`` (an SVD) of every point, side by side on the samples of one run's
+Cartesian metrics (a 0.26 s paper motion at 10 kHz), and ``cartesian_metrics`` itself,
+which every run row pays.
 
 Run: ``python benchmarks/bench_kinematics.py``. Target: numeric IK
 >= 2 million points/s at N = 10^6.
@@ -14,8 +20,12 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _timing import machine, timeit
 
-from delta_ocp.robot.kinematics import forward_kinematics, inverse_kinematics
+from delta_ocp.analysis.cartesian import cartesian_metrics, sample_times_s
+from delta_ocp.problem import paper_problem
+from delta_ocp.robot import kinematics
+from delta_ocp.robot.kinematics import forward_kinematics, inverse_kinematics, jacobian
 from delta_ocp.robot.kinematics_symbolic import build_fk_function, build_ik_function
+from delta_ocp.solvers.registry import solve
 from delta_ocp.tasks.gate_path import PAPER_KEY_POINTS_MM
 
 
@@ -57,6 +67,43 @@ def main() -> None:
         f"numeric IK {single_np[0] * 1e6:.1f} µs (min {single_np[1] * 1e6:.1f}), "
         f"CasADi FK(numeric IK) {single_fk[0] * 1e6:.1f} µs"
     )
+    jacobian_figures()
+
+
+def jacobian_with_svd(angles, geometry):
+    """The Jacobian as before the screen: FK again, and np.linalg.cond of every point."""
+    screened = kinematics._condition_numbers
+    kinematics._condition_numbers = np.linalg.cond
+    try:
+        return jacobian(angles, geometry)
+    finally:
+        kinematics._condition_numbers = screened
+
+
+def jacobian_figures() -> None:
+    problem = paper_problem()
+    trajectory = solve(problem, "standard_pso", seed=0).trajectory
+    angles = trajectory.position(sample_times_s(trajectory))
+    points = forward_kinematics(angles, problem.geometry)
+    same = np.array_equal(
+        jacobian(angles, problem.geometry, points_mm=points),
+        jacobian_with_svd(angles, problem.geometry),
+    )
+    svd = timeit(lambda: jacobian_with_svd(angles, problem.geometry), repeats=7, min_time_s=0.2)
+    screen = timeit(
+        lambda: jacobian(angles, problem.geometry, points_mm=points), repeats=7, min_time_s=0.2
+    )
+    metrics = timeit(
+        lambda: cartesian_metrics(trajectory, problem.key_points_mm, problem.geometry),
+        repeats=7,
+        min_time_s=0.2,
+    )
+    print(
+        f"Jacobian of {len(angles)} samples: SVD of every point {svd[0] * 1e3:.2f} ms "
+        f"(min {svd[1] * 1e3:.2f}), screened with the points given {screen[0] * 1e3:.2f} ms "
+        f"(min {screen[1] * 1e3:.2f}): {svd[1] / screen[1]:.1f}x; identical: {same}"
+    )
+    print(f"cartesian_metrics of one run: {metrics[0] * 1e3:.2f} ms (min {metrics[1] * 1e3:.2f})")
 
 
 if __name__ == "__main__":
