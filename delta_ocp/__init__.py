@@ -73,7 +73,6 @@ _EXPORTS = {
     "register": "solvers.registry",
     "solve": "solvers.registry",
     "solver_spec": "solvers.registry",
-    "keep_freed_memory": "allocator",
 }
 
 __all__ = sorted(_EXPORTS)

@@ -392,10 +392,6 @@ def main(argv: list[str] | None = None) -> int:
     verbosity = args.verbose + args.verbose_sub
     if args.command != "ik" or verbosity > 0:  # ik logs nothing: no handler, no logging import
         _configure_logging(verbosity)
-    if args.command in {"run", "sweep"}:  # swarms of mid-size arrays: see delta_ocp.allocator
-        from delta_ocp.allocator import keep_freed_memory
-
-        keep_freed_memory()
     try:
         if args.command == "run":
             return _command_run(args, argv)

@@ -12,8 +12,6 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 
-from delta_ocp.allocator import keep_freed_memory
-
 from .record import RunRecord
 from .runner import RunSpec, execute_run
 from .sweep_config import SweepConfig, parse_sweep_config
@@ -106,5 +104,4 @@ def failed_row(config: SweepConfig, number: int, status: str, message: str) -> d
 
 def run_chunk(text: str, start: int, stop: int) -> list[tuple[int, dict]]:
     """Run units ``start .. stop - 1`` of config ``text``; return [(unit number, row)]."""
-    keep_freed_memory()  # a Dask worker is no child of the CLI: set it here (idempotent)
     return [(number, unit_row(text, number)) for number in range(start, stop)]

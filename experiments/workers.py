@@ -23,7 +23,6 @@ from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 
 from delta_ocp._logging import get_logger
-from delta_ocp.allocator import keep_freed_memory
 
 __all__ = [
     "MAX_JOBS_PER_CORE",
@@ -85,7 +84,6 @@ def _init_worker(parent_pid: int, plotting: bool) -> None:
     threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked worker inherits the parent's handler
-    keep_freed_memory()  # inherited through fork already; a spawned worker needs it set
     if plotting:
         import matplotlib
 
