@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 
+from .blas_threads import pin_blas_threads
 from .record import RunRecord
 from .runner import RunSpec, execute_run
 from .sweep_config import SweepConfig, parse_sweep_config
@@ -104,4 +105,5 @@ def failed_row(config: SweepConfig, number: int, status: str, message: str) -> d
 
 def run_chunk(text: str, start: int, stop: int) -> list[tuple[int, dict]]:
     """Run units ``start .. stop - 1`` of config ``text``; return [(unit number, row)]."""
+    pin_blas_threads()  # a Dask worker is no child of the CLI: pin it here (idempotent)
     return [(number, unit_row(text, number)) for number in range(start, stop)]

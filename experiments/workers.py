@@ -24,6 +24,8 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 
 from delta_ocp._logging import get_logger
 
+from .blas_threads import pin_blas_threads
+
 __all__ = [
     "MAX_JOBS_PER_CORE",
     "completed",
@@ -84,6 +86,7 @@ def _init_worker(parent_pid: int, plotting: bool) -> None:
     threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a forked worker inherits the parent's handler
+    pin_blas_threads()  # rows independent of the machine's cores (see .blas_threads)
     if plotting:
         import matplotlib
 
