@@ -11,8 +11,16 @@ the local pool, and would on a machine with another number of cores.
 
 :func:`pin_blas_threads` fixes it at one thread in the process it runs in: the local
 pool's initializer and every sweep chunk (a Dask worker is no child of the CLI) call
-it. The library itself (``delta_ocp.solve`` in a user's program) leaves the threads as
-they are.
+it, and so does the test session (``tests/conftest.py``). The library itself
+(``delta_ocp.solve`` in a user's program) leaves the threads as they are.
+
+The pin must come before that OpenBLAS first runs threaded: after it has, setting one
+thread reports one but does not give the one-thread path back (measured: the same
+143 evaluations as with two). ``delta-ocp`` never runs CasADi in the parent before it
+forks its workers, so they pin a fresh library. A program that solves with IPOPT and
+then calls the runner in the same process gets workers that inherit the used library,
+and its rows may report other iteration counts than the CLI's (the same certified
+totals).
 """
 
 from __future__ import annotations

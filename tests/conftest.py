@@ -17,6 +17,14 @@ import pytest
 from hypothesis import settings
 from numpy.polynomial import polynomial as P
 
+from experiments.blas_threads import pin_blas_threads
+
+# Before CasADi loads (nothing above imports it): this process runs CasADi's OpenBLAS on
+# one thread like the runner's workers, so in-process solves and workers' rows follow the
+# same IPOPT path whatever the test order and the machine's cores. A pin after that
+# OpenBLAS has run threaded does not restore the one-thread path (blas_threads.py).
+pin_blas_threads()
+
 # Property tests draw their examples from a fixed seed by default, so every run (CI
 # included) tests the same cases; HYPOTHESIS_PROFILE=explore searches afresh each run.
 settings.register_profile("deterministic", derandomize=True, database=None)
