@@ -91,18 +91,13 @@ def config_source(spec: str | None) -> tuple[str, str]:
     """Return (TOML text, description) for a path, a shipped config's name, or None."""
     if spec is None:
         return default_config_text(), f"shipped config {DEFAULT_CONFIG!r}"
-    if _is_file(spec):
+    if os.path.isfile(spec):  # False for a NUL byte or an over-long name too, no exception
         return read_config_text(spec), os.path.normpath(spec)
     if not os.path.splitext(spec)[1] and spec in shipped_configs():
         return default_config_text(spec), f"shipped config {spec!r}"
     raise ConfigError(
         f"config {spec!r} is neither a file nor a shipped config ({', '.join(shipped_configs())})"
     )
-
-
-def _is_file(path: str | Path) -> bool:
-    # os.path.isfile answers False for a NUL byte or an over-long name too (no exception).
-    return os.path.isfile(path)
 
 
 def _build_parser() -> argparse.ArgumentParser:

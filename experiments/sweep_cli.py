@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 from typing import TYPE_CHECKING
 
 from .config_fields import ConfigError
@@ -55,25 +56,13 @@ def add_sweep_parser(commands) -> None:
 
 
 def _config_text(spec: str) -> tuple[str, Path | None]:
+    """The config's text, as ``run`` reads it (cli.config_source), and its path if a file."""
     from pathlib import Path  # here: `delta-ocp ik` imports this module and needs no pathlib
 
-    from .cli import _is_file, default_config_text, shipped_configs
+    from .cli import config_source
 
-    path = Path(spec)
-    if _is_file(path):
-        try:
-            return path.read_bytes().decode("utf-8"), path
-        except OSError as exc:
-            raise ConfigError(f"config {spec!r} cannot be read: {exc.strerror}") from exc
-        except UnicodeDecodeError as exc:
-            raise ConfigError(
-                f"config {spec!r} is not UTF-8 text: byte at offset {exc.start}"
-            ) from None
-    if not path.suffix and spec in shipped_configs():
-        return default_config_text(spec), None
-    raise ConfigError(
-        f"config {spec!r} is neither a file nor a shipped config ({', '.join(shipped_configs())})"
-    )
+    text, _ = config_source(spec)
+    return text, Path(spec) if os.path.isfile(spec) else None
 
 
 def command_sweep(args, argv) -> int:
