@@ -40,12 +40,15 @@ from delta_ocp.solvers.segment_nlp.build import (
     build_segment_time_nlp,
 )
 from delta_ocp.solvers.segment_nlp.solve import (
-    _RATE_STREAM,
-    _SAMPLE_STREAM,
     LEGACY_STARTS,
     solve_ipopt,
 )
-from delta_ocp.solvers.segment_nlp.starts import rate_shape_starts, scaled_sample_starts
+from delta_ocp.solvers.starts import (
+    RATE_STREAM,
+    SAMPLE_STREAM,
+    rate_shape_starts,
+    scaled_sample_starts,
+)
 
 PAPER_CASES = {
     "paper v10 t[0.05,0.1]": {},
@@ -125,8 +128,8 @@ def _start_quality(problem, best: float) -> str:
     """The two near starts' totals over the certified optimum (seed 0's pools)."""
     parts = []
     pools = (
-        ("random", scaled_sample_starts, _SAMPLE_STREAM),
-        ("rate", rate_shape_starts, _RATE_STREAM),
+        ("random", scaled_sample_starts, SAMPLE_STREAM),
+        ("rate", rate_shape_starts, RATE_STREAM),
     )
     for name, pool, stream in pools:
         start = pool(problem, np.random.default_rng([0, stream]), 256, 1e-9)

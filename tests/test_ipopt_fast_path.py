@@ -21,7 +21,7 @@ from delta_ocp.problem import paper_problem
 from delta_ocp.result import SolverStatus
 from delta_ocp.solvers.segment_nlp.build import SLOT_WINDOW, _corrected_point
 from delta_ocp.solvers.segment_nlp.solve import LEGACY_STARTS, solve_ipopt
-from delta_ocp.solvers.segment_nlp.starts import (
+from delta_ocp.solvers.starts import (
     rate_shape_starts,
     rate_shapes,
     scaled_sample_starts,

@@ -14,7 +14,7 @@ from ..problem import SegmentTimeProblem
 from ..result import RawSolution, SolverStatus
 from .options import OptionsError, check_bool, check_int
 from .registry import SolverSpec
-from .segment_nlp.starts import DEFAULT_SCALED_SAMPLES
+from .starts import DEFAULT_SCALED_SAMPLES
 
 __all__ = ["SPEC", "IPOPTOptions"]
 

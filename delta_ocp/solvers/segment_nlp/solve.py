@@ -18,7 +18,7 @@ as it is. Scaling stays as the fallback for a loop stopped by its round cap, now
 with a partial variant that stretches only the segments below their upper bound
 (re-checked exactly).
 
-Starts (:mod:`.starts`): the cheapest of 256 exactly scaled random shapes, certified
+Starts (:mod:`..starts`): the cheapest of 256 exactly scaled random shapes, certified
 before IPOPT runs and close to the optimum, then the upper bounds and 3 random points;
 with the slot rows following the peak (``slot_correction``) each exchange takes one or
 two rounds. Near starts alone are not enough: from the scaled start a 9-segment random
@@ -59,13 +59,13 @@ from ...problem import SegmentTimeProblem
 from ...result import OptimizationResult, SolverStatus
 from ...trajectory.spline_system import solve_coefficients, spline_structure
 from ..ipopt import INTEGER_RANGES
+from ..starts import DEFAULT_SCALED_SAMPLES, start_rows
 from .build import (
     DEFAULT_GRID_INTERVALS,
     DEFAULT_SLOT_LAYERS,
     SegmentTimeNLP,
     cached_segment_time_nlp,
 )
-from .starts import DEFAULT_SCALED_SAMPLES, rate_shape_starts, scaled_sample_starts
 
 __all__ = [
     "LEGACY_STARTS",
@@ -86,10 +86,6 @@ LEGACY_STARTS = {
     "n_random_starts": 3,
     "include_upper_start": True,
 }
-
-#: Seed streams of the random and the rate shapes, apart from the random starts'.
-_SAMPLE_STREAM = 1
-_RATE_STREAM = 2
 
 _INFEASIBLE_STATUSES = frozenset({"Infeasible_Problem_Detected"})
 _SOLVED_STATUSES = frozenset({"Solve_Succeeded", "Solved_To_Acceptable_Level"})
@@ -366,42 +362,17 @@ def _run_start(problem, nlps: _LayeredNLPs, start_s, options: IpoptOptions) -> S
     )
 
 
-def _upper_start(problem: SegmentTimeProblem) -> np.ndarray:
-    return np.full((1, problem.n_segments), problem.time_bounds_s[1])
-
-
 def _start_rows(problem: SegmentTimeProblem, starts, options: IpoptOptions) -> np.ndarray:
-    n = problem.n_segments
-    lower, upper = problem.time_bounds_s
-    rows = []
-    for count, stream, pool in (
-        (options.n_scaled_samples, _SAMPLE_STREAM, scaled_sample_starts),
-        (options.n_rate_shapes, _RATE_STREAM, rate_shape_starts),
-    ):
-        if count > 0:
-            rng = np.random.default_rng(None if options.seed is None else [options.seed, stream])
-            rows.append(pool(problem, rng, count, options.tolerance))
-    if options.include_upper_start:
-        rows.append(np.full((1, n), upper))
-    if options.n_random_starts > 0:
-        rng = np.random.default_rng(options.seed)
-        rows.append(rng.uniform(lower, upper, size=(options.n_random_starts, n)))
-    if starts is not None:
-        supplied = np.atleast_2d(np.asarray(starts, dtype=float))
-        if supplied.ndim != 2 or supplied.shape[1] != n or not np.all(np.isfinite(supplied)):
-            raise DeltaOCPError(
-                f"starts must have shape (k, {n}) and be finite, got shape {supplied.shape}"
-            )
-        rows.append(supplied)
-    rows = [r for r in rows if r.size]
-    if not rows and options.n_scaled_samples + options.n_rate_shapes > 0:  # none certified
-        rows.append(_upper_start(problem))
-    if not rows:
-        raise DeltaOCPError(
-            "no start: n_scaled_samples=0, n_rate_shapes=0, include_upper_start=False, "
-            "n_random_starts=0, starts=None"
-        )
-    return np.concatenate(rows, axis=0)
+    return start_rows(
+        problem,
+        starts,
+        seed=options.seed,
+        n_scaled_samples=options.n_scaled_samples,
+        n_rate_shapes=options.n_rate_shapes,
+        include_upper_start=options.include_upper_start,
+        n_random_starts=options.n_random_starts,
+        tolerance=options.tolerance,
+    )
 
 
 def _fallback_options(options: IpoptOptions) -> IpoptOptions | None:
@@ -526,7 +497,7 @@ def solve_ipopt(
         its four starts can make the verdict INFEASIBLE.
     n_scaled_samples : int, default 256
         Random shapes of the time vector (``default_rng([seed, 1])``), each scaled
-        exactly onto the rate limits (:mod:`.starts`); the cheapest certified one is
+        exactly onto the rate limits (:mod:`..starts`); the cheapest certified one is
         the first start. 0 disables it; ``LEGACY_STARTS`` is the policy before it.
     n_rate_shapes : int, default 0
         Rate shapes (:func:`.starts.rate_shapes`, jitter from ``default_rng([seed, 2])``)

@@ -19,7 +19,7 @@ Two pools of shapes (the second is optional, ``n_rate_shapes``):
   12 and 16; rate shapes 1.001-1.03, 1.04-1.08 and 1.09-1.10 up to 12 segments, but on
   the two 16-segment tasks none of them certified after clipping. Both are near starts
   on the limit surface; they do not replace the raw upper-bound and random starts,
-  whose infeasible paths reach basins the near starts miss (see :mod:`.solve`).
+  whose infeasible paths reach basins the near starts miss (see :mod:`.segment_nlp.solve`).
 
 A scaled time outside the box is clipped; that changes the shape, so the scaled and
 clipped vector is scaled again (``RESCALE_PASSES`` times), and only the exact
@@ -30,18 +30,26 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...check.scaling import SCALE_MARGIN
-from ...problem import SegmentTimeProblem
+from ..check.scaling import SCALE_MARGIN
+from ..errors import DeltaOCPError
+from ..problem import SegmentTimeProblem
 
 __all__ = [
     "DEFAULT_SCALED_SAMPLES",
+    "RATE_STREAM",
+    "SAMPLE_STREAM",
     "rate_shape_starts",
     "rate_shapes",
     "scaled_sample_starts",
+    "start_rows",
 ]
 
 #: Random shapes per solve: one batched exact evaluation (about a millisecond at 4 segments).
 DEFAULT_SCALED_SAMPLES = 256
+
+#: Seed streams of the random and the rate shapes, apart from the random starts'.
+SAMPLE_STREAM = 1
+RATE_STREAM = 2
 
 #: Extra scale-and-clip passes after the first (a clipped time changes the shape).
 RESCALE_PASSES = 2
@@ -122,3 +130,56 @@ def rate_shape_starts(
 ) -> np.ndarray:
     """Return the cheapest certified scaled rate shape, shape (1, n), or (0, n) if none."""
     return _cheapest_scaled(problem, rate_shapes(problem, rng, n_samples), tolerance)
+
+
+def start_rows(
+    problem: SegmentTimeProblem,
+    starts=None,
+    *,
+    seed: int | None,
+    n_scaled_samples: int,
+    n_rate_shapes: int,
+    include_upper_start: bool,
+    n_random_starts: int,
+    tolerance: float,
+) -> np.ndarray:
+    """Return the multi-start's initial time vectors (k, n), near starts first.
+
+    In order: the cheapest certified scaled random shape (``default_rng([seed, 1])``),
+    the cheapest scaled rate shape (``default_rng([seed, 2])``), the upper bounds,
+    ``n_random_starts`` uniform draws (``default_rng(seed)``), then ``starts``. The
+    IPOPT and the SQP solvers share it, so one seed gives both the same starts. When
+    the near starts were asked for and none certified and nothing else is left, the
+    upper bounds stand in.
+    """
+    n = problem.n_segments
+    lower, upper = problem.time_bounds_s
+    rows = []
+    for count, stream, pool in (
+        (n_scaled_samples, SAMPLE_STREAM, scaled_sample_starts),
+        (n_rate_shapes, RATE_STREAM, rate_shape_starts),
+    ):
+        if count > 0:
+            rng = np.random.default_rng(None if seed is None else [seed, stream])
+            rows.append(pool(problem, rng, count, tolerance))
+    if include_upper_start:
+        rows.append(np.full((1, n), upper))
+    if n_random_starts > 0:
+        rng = np.random.default_rng(seed)
+        rows.append(rng.uniform(lower, upper, size=(n_random_starts, n)))
+    if starts is not None:
+        supplied = np.atleast_2d(np.asarray(starts, dtype=float))
+        if supplied.ndim != 2 or supplied.shape[1] != n or not np.all(np.isfinite(supplied)):
+            raise DeltaOCPError(
+                f"starts must have shape (k, {n}) and be finite, got shape {supplied.shape}"
+            )
+        rows.append(supplied)
+    rows = [r for r in rows if r.size]
+    if not rows and n_scaled_samples + n_rate_shapes > 0:  # no near start certified
+        rows.append(np.full((1, n), upper))
+    if not rows:
+        raise DeltaOCPError(
+            "no start: n_scaled_samples=0, n_rate_shapes=0, include_upper_start=False, "
+            "n_random_starts=0, starts=None"
+        )
+    return np.concatenate(rows, axis=0)
