@@ -43,6 +43,8 @@ BUILTIN_SOLVERS: dict[str, str] = {
     "improved_pso": "delta_ocp.solvers.improved_pso",
     "standard_pso": "delta_ocp.solvers.standard_pso",
     "ipopt": "delta_ocp.solvers.ipopt",
+    # the same problem and starts in the segment times alone (peak_sqp/)
+    "sqp": "delta_ocp.solvers.sqp",
     # free coefficients, a free via point, clearance (segment_nlp/extended.py)
     "ipopt_free": "delta_ocp.solvers.ipopt_free",
     # the free-time optimal control bound (same key points, no spline family)

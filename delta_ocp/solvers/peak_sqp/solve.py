@@ -1,0 +1,120 @@
+"""The peak SQP over the multi-start: each start's local run, the cheapest certified.
+
+The starts are IPOPT's (:func:`delta_ocp.solvers.starts.start_rows`, same seed
+streams), so for one seed both solvers start from the same time vectors. Each local
+run (:mod:`.local`) returns its cheapest iterate within tolerance by its own rows; the
+exact checker (``problem.evaluate``) then decides, and a run that stopped short of
+feasibility is scaled exactly (``certify_by_scaling``), as IPOPT's exchange loop does.
+A start the checker already passes counts as an answer too.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...check.scaling import certify_by_scaling
+from ...problem import SegmentTimeProblem
+from ..starts import start_rows
+from .local import LocalRun, run_local_sqp
+from .reduction import PeakModel
+
+__all__ = ["PeakSQPResult", "solve_peak_sqp"]
+
+
+@dataclass(frozen=True)
+class PeakSQPResult:
+    """The best certified point over the starts, with per-start records.
+
+    Attributes
+    ----------
+    times_s : ndarray (n,), the cheapest certified point, else the least violating
+    certified : bool, the exact checker passes ``times_s`` (max_violation <= tolerance)
+    violation : float, the checker's max_violation at ``times_s``
+    start_s : ndarray (k, n), the starts
+    runs : list of LocalRun, one per start
+    outcome_total_s : ndarray (k,), each start's certified total (NaN if none)
+    wall_time_s : float
+    """
+
+    times_s: np.ndarray
+    certified: bool
+    violation: float
+    start_s: np.ndarray
+    runs: list
+    outcome_total_s: np.ndarray
+    wall_time_s: float
+
+    @property
+    def iterations(self) -> int:
+        return sum(run.iterations for run in self.runs)
+
+    @property
+    def linearisations(self) -> int:
+        return sum(run.linearisations for run in self.runs)
+
+
+def solve_peak_sqp(
+    problem: SegmentTimeProblem,
+    *,
+    seed: int | None,
+    starts=None,
+    n_scaled_samples: int,
+    n_rate_shapes: int,
+    include_upper_start: bool,
+    n_random_starts: int,
+    max_iterations: int,
+    tolerance: float,
+) -> PeakSQPResult:
+    """Run the local SQP from every start; return the cheapest point the checker passes."""
+    wall_start = time.perf_counter()
+    rows = start_rows(
+        problem,
+        starts,
+        seed=seed,
+        n_scaled_samples=n_scaled_samples,
+        n_rate_shapes=n_rate_shapes,
+        include_upper_start=include_upper_start,
+        n_random_starts=n_random_starts,
+        tolerance=tolerance,
+    )
+    model = PeakModel(problem)
+    runs = [
+        run_local_sqp(model, row, tolerance=tolerance, max_iterations=max_iterations)
+        for row in rows
+    ]
+    candidates = [_certified_point(problem, run, tolerance) for run in runs]
+    clipped = np.clip(rows, *problem.time_bounds_s)
+    start_violation = problem.evaluate(clipped).check.max_violation
+    candidates += [
+        (times, True) for times, v in zip(clipped, start_violation, strict=True) if v <= tolerance
+    ]
+    totals = np.array([t.sum() if ok else np.nan for t, ok in candidates[: len(runs)]])
+    certified = [times for times, ok in candidates if ok]
+    if certified:
+        best = min(certified, key=lambda t: float(t.sum()))
+    else:
+        best = min((run.times_s for run in runs), key=lambda t: _violation(problem, t))
+    return PeakSQPResult(
+        times_s=best,
+        certified=bool(certified),
+        violation=_violation(problem, best),
+        start_s=rows,
+        runs=runs,
+        outcome_total_s=totals,
+        wall_time_s=time.perf_counter() - wall_start,
+    )
+
+
+def _violation(problem: SegmentTimeProblem, times: np.ndarray) -> float:
+    return float(problem.evaluate(times[None, :]).check.max_violation[0])
+
+
+def _certified_point(problem, run: LocalRun, tolerance: float) -> tuple[np.ndarray, bool]:
+    """The run's point as the checker judges it, scaled exactly if it is just outside."""
+    if _violation(problem, run.times_s) <= tolerance:
+        return run.times_s, True
+    scaled, _, certified = certify_by_scaling(problem, run.times_s, tolerance=tolerance)
+    return scaled, certified

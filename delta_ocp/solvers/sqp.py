@@ -1,0 +1,116 @@
+"""The peak SQP (:mod:`.peak_sqp`) as a registry entry: the fast certified solver.
+
+It solves the same problem as ``ipopt`` from the same starts, in the segment times
+alone: no CasADi build, no slot layers, no exchange rounds. Each iteration takes the
+exact peaks of the current motion as constraint rows (their gradients from the
+spline's linear system), so its iterates converge to a point the exact checker
+passes as it is. ``benchmarks/bench_sqp.py`` compares it with IPOPT side by side.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..check.certificate import FEASIBILITY_TOLERANCE
+from ..problem import SegmentTimeProblem
+from ..result import RawSolution
+from .ipopt import _check_starts
+from .options import OptionsError, check_bool, check_int
+from .registry import SolverSpec
+from .starts import DEFAULT_SCALED_SAMPLES
+
+__all__ = ["SPEC", "SQPOptions"]
+
+_INTEGER_RANGES = {
+    "n_scaled_samples": (0, 100_000),
+    "n_rate_shapes": (0, 100_000),
+    "n_random_starts": (0, 10_000),
+    "max_iterations": (1, 10_000),
+}
+
+
+@dataclass(frozen=True)
+class SQPOptions:
+    """Options of the peak SQP; the start policy is IPOPT's (same names, same defaults).
+
+    Attributes
+    ----------
+    starts : tuple of tuples, optional, extra initial time vectors (clipped into the bounds)
+    n_scaled_samples : int, random shapes scaled exactly onto the limits; the cheapest
+        certified one is the first start (0: none)
+    n_rate_shapes : int, shapes from the knots' rises, scaled the same way (0: none)
+    n_random_starts : int, starts uniform in the box from the run's seed
+    include_upper_start : bool, also start from every t_k at its upper bound
+    max_iterations : int, SQP iterations per start
+    """
+
+    starts: tuple[tuple[float, ...], ...] | None = None
+    n_scaled_samples: int = DEFAULT_SCALED_SAMPLES
+    n_rate_shapes: int = 0
+    n_random_starts: int = 3
+    include_upper_start: bool = True
+    max_iterations: int = 200
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        for name, (low, high) in _INTEGER_RANGES.items():
+            set_(self, name, check_int(name, getattr(self, name), minimum=low, maximum=high))
+        set_(
+            self, "include_upper_start", check_bool("include_upper_start", self.include_upper_start)
+        )
+        set_(self, "starts", _check_starts(self.starts))
+        no_start = self.n_scaled_samples == self.n_rate_shapes == self.n_random_starts == 0
+        if no_start and self.starts is None and not self.include_upper_start:
+            raise OptionsError(
+                "no start: n_scaled_samples = 0, n_rate_shapes = 0, include_upper_start = "
+                "false, n_random_starts = 0 and no starts"
+            )
+
+
+def solve(problem: SegmentTimeProblem, options: SQPOptions, seed: int) -> RawSolution:
+    """Run the multi-start peak SQP and return its raw answer."""
+    from .peak_sqp.solve import solve_peak_sqp
+
+    result = solve_peak_sqp(
+        problem,
+        seed=seed,
+        starts=options.starts,
+        n_scaled_samples=options.n_scaled_samples,
+        n_rate_shapes=options.n_rate_shapes,
+        include_upper_start=options.include_upper_start,
+        n_random_starts=options.n_random_starts,
+        max_iterations=options.max_iterations,
+        tolerance=FEASIBILITY_TOLERANCE,
+    )
+    verdict = "certified" if result.certified else "not certified"
+    message = (
+        f"{verdict} by the exact checker ({int(np.sum(np.isfinite(result.outcome_total_s)))} "
+        f"of {len(result.runs)} starts certified); stops: "
+        + ", ".join(sorted({run.reason for run in result.runs}))
+    )
+    info = {
+        "n_starts": len(result.runs),
+        "iterations": [run.iterations for run in result.runs],
+        "linearisations": [run.linearisations for run in result.runs],
+        "stop_reasons": [run.reason for run in result.runs],
+    }
+    history = {"start_s": result.start_s, "outcome_total_s": result.outcome_total_s}
+    return RawSolution.from_segment_times(
+        problem,
+        result.times_s,
+        nit=result.iterations,
+        nfev=result.linearisations,
+        message=message,
+        history=history,
+        info=info,
+    )
+
+
+SPEC = SolverSpec(
+    name="sqp",
+    label="SQP on exact peaks",
+    options_type=SQPOptions,
+    solve=solve,
+)

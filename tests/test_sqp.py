@@ -1,0 +1,253 @@
+"""The peak SQP: its rows against the checkers, its gradients against finite differences,
+its QP against hand-derived and KKT-checked answers, its optima against IPOPT's."""
+
+from __future__ import annotations
+
+import csv
+import os
+
+import numpy as np
+import pytest
+from conftest import independent_violation
+from test_solver_comparison import random_problem
+
+import delta_ocp as dk
+from delta_ocp.problem import paper_problem
+from delta_ocp.solvers.peak_sqp.local import run_local_sqp
+from delta_ocp.solvers.peak_sqp.qp import solve_dense_qp
+from delta_ocp.solvers.peak_sqp.reduction import RANGE_KEEP, PeakModel
+from delta_ocp.solvers.registry import solve, solver_spec
+from delta_ocp.solvers.segment_nlp.solve import solve_ipopt
+
+RESULTS = os.path.join(os.path.dirname(__file__), "..", "results", "paper", "runs.csv")
+PAPER_CASES = {
+    "paper-v10_t0.05": {},
+    "paper-v10_t0.01": {"time_bounds_s": (0.01, 0.1)},
+    "paper-v10_a400_t0.05": {"max_acceleration_rad_s2": 400.0},
+    "paper-v10_a400_t0.01": {"max_acceleration_rad_s2": 400.0, "time_bounds_s": (0.01, 0.1)},
+}
+
+
+def _problems():
+    """The paper's a400 case and random tasks with velocity, acceleration and jerk limits."""
+    rng = np.random.default_rng(7)
+    problems = [paper_problem(max_acceleration_rad_s2=400.0)]
+    problems += [random_problem(rng) for _ in range(4)]
+    jerk = dk.KinematicLimits(10.0, 400.0, 40_000.0)
+    problems.append(dk.SegmentTimeProblem(paper_problem().key_points_mm, jerk))
+    three_segments = np.delete(paper_problem().key_points_mm, 3, axis=0)
+    problems.append(dk.SegmentTimeProblem(three_segments, jerk, degrees=(3, 5, 3)))
+    return problems
+
+
+def _random_times(problem, rng, count):
+    lower, upper = problem.time_bounds_s
+    return rng.uniform(lower, upper, size=(count, problem.n_segments))
+
+
+@pytest.mark.parametrize("index", range(7))
+def test_row_maxima_are_the_checkers_peaks(index):
+    problem = _problems()[index]
+    model = PeakModel(problem)
+    rng = np.random.default_rng(index)
+    for times in _random_times(problem, rng, 20):
+        point = model.linearise(times)
+        evaluation = problem.evaluate(times[None])
+        # Per order: the largest row + 1 is the checker's peak ratio.
+        offset = 2 * point._blocks[0].points.size
+        for block in point._blocks[1:]:
+            size = block.points.size
+            rows = point.values[offset : offset + size]
+            ratio = getattr(evaluation.check, _RATIO[block.order])[0]
+            assert np.max(rows) + 1.0 == pytest.approx(ratio, rel=1e-11)
+            offset += size
+        # Overall: where the range rows are exact, the independent checker's max violation.
+        if point._range_bound is None or point.max_violation > RANGE_KEEP:
+            expected = independent_violation(problem, times)
+            assert point.max_violation == pytest.approx(expected, rel=1e-9, abs=1e-11)
+
+
+_RATIO = {1: "velocity_ratio", 2: "acceleration_ratio", 3: "jerk_ratio"}
+
+
+def _peak_value(problem, times, order, segment, joint):
+    peaks = problem.evaluate(times[None]).peaks.by_order(order)[0]
+    return peaks[segment, joint] / problem.limits.by_order(order)[joint] - 1.0
+
+
+@pytest.mark.parametrize("index", range(7))
+def test_gradients_of_the_largest_rows_match_finite_differences(index):
+    """The envelope gradient of each segment's peak equals the checker's peak, differenced."""
+    problem = _problems()[index]
+    model = PeakModel(problem)
+    rng = np.random.default_rng(100 + index)
+    n, checked = problem.n_segments, 0
+    for times in _random_times(problem, rng, 6):
+        point = model.linearise(times)
+        offset = 2 * point._blocks[0].points.size
+        for block in point._blocks[1:]:
+            shape = block.points.shape  # (n, J, K)
+            rows = point.values[offset : offset + block.points.size].reshape(shape)
+            gradients = point.gradients[offset : offset + block.points.size].reshape(*shape, n)
+            for segment in range(n):
+                for joint in range(shape[1]):
+                    ordered = np.sort(rows[segment, joint])
+                    if ordered[-1] - ordered[-2] < 1e-3 * (1.0 + abs(ordered[-1])):
+                        continue  # two candidates tie: the peak has a kink there
+                    best = int(np.argmax(rows[segment, joint]))
+                    step = 1e-6 * times
+                    numeric = np.array(
+                        [
+                            (
+                                _peak_value(
+                                    problem,
+                                    times + step[i] * _unit(n, i),
+                                    block.order,
+                                    segment,
+                                    joint,
+                                )
+                                - _peak_value(
+                                    problem,
+                                    times - step[i] * _unit(n, i),
+                                    block.order,
+                                    segment,
+                                    joint,
+                                )
+                            )
+                            / (2.0 * step[i])
+                            for i in range(n)
+                        ]
+                    )
+                    analytic = gradients[segment, joint, best]
+                    scale = np.max(np.abs(numeric)) + 1e-12
+                    assert np.max(np.abs(analytic - numeric)) <= 1e-5 * scale
+                    checked += 1
+            offset += block.points.size
+    assert checked >= 10
+
+
+def _unit(n, i):
+    unit = np.zeros(n)
+    unit[i] = 1.0
+    return unit
+
+
+def test_range_rows_gradient_matches_finite_differences():
+    """Near the joint range (the paper task's third joint comes within 5 deg of -40)."""
+    problem = paper_problem(time_bounds_s=(0.01, 0.1))
+    model = PeakModel(problem)
+    times = np.array([0.07, 0.05, 0.05, 0.07])
+    point = model.linearise(times)
+    assert point._range_bound is None  # the exact range rows are in play here
+    lower_rows = slice(point._blocks[0].points.size, 2 * point._blocks[0].points.size)
+    best = lower_rows.start + int(np.argmax(point.values[lower_rows]))
+
+    def lowest_angle_excess(t):
+        lower, upper = problem.geometry.joint_limits_rad
+        return (lower - problem.spline(t).angle_range()[0].min()) / (upper - lower)
+
+    numeric = np.array(
+        [
+            (
+                lowest_angle_excess(times + 1e-7 * _unit(4, i))
+                - lowest_angle_excess(times - 1e-7 * _unit(4, i))
+            )
+            / 2e-7
+            for i in range(4)
+        ]
+    )
+    assert point.gradients[best] == pytest.approx(numeric, rel=1e-5, abs=1e-9)
+
+
+def test_qp_hand_derived_case():
+    # min x1 + x2 + |x|^2 / 2 s.t. x1 >= 0.5: x = (0.5, -1), multiplier 1 + x1 = 1.5.
+    solution = solve_dense_qp(np.eye(2), np.ones(2), np.array([[-1.0, 0.0]]), np.array([-0.5]))
+    assert solution.x == pytest.approx([0.5, -1.0], abs=1e-12)
+    assert solution.multipliers == pytest.approx([1.5], abs=1e-12)
+
+
+def test_qp_reports_inconsistent_rows():
+    matrix = np.array([[1.0, 0.0], [-1.0, 0.0]])  # x1 <= -1 and x1 >= 1
+    assert solve_dense_qp(np.eye(2), np.zeros(2), matrix, np.array([-1.0, -1.0])) is None
+
+
+def test_qp_random_cases_meet_kkt():
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        n, m = rng.integers(1, 8), rng.integers(1, 30)
+        root = rng.normal(size=(n, n))
+        hessian = root @ root.T + 0.1 * np.eye(n)
+        gradient = rng.normal(size=n)
+        matrix = rng.normal(size=(m, n))
+        upper = matrix @ rng.normal(size=n) + rng.uniform(0.0, 1.0, m)  # feasible by design
+        solution = solve_dense_qp(hessian, gradient, matrix, upper)
+        x, lam = solution.x, solution.multipliers
+        slack = upper - matrix @ x
+        assert np.all(slack >= -1e-9)
+        assert np.all(lam >= 0.0)
+        assert np.max(np.abs(lam * slack)) <= 1e-8
+        residual = gradient + hessian @ x + matrix.T @ lam
+        assert np.max(np.abs(residual)) <= 1e-8 * (1.0 + np.max(np.abs(gradient)))
+
+
+def _committed_ipopt_totals():
+    with open(RESULTS, newline="") as stream:
+        rows = [r for r in csv.DictReader(stream) if r["solver"] == "ipopt" and r["seed"] == "0"]
+    return {r["case"]: float(r["total_time_s"]) for r in rows}
+
+
+@pytest.mark.parametrize("case", sorted(PAPER_CASES))
+def test_paper_cases_reach_the_committed_ipopt_optimum(case):
+    problem = paper_problem(**PAPER_CASES[case])
+    result = solve(problem, "sqp", seed=0)
+    assert result.success, result.message
+    assert independent_violation(problem, result.x) <= 1e-9 + 1e-11
+    assert result.fun == pytest.approx(_committed_ipopt_totals()[case], rel=1e-9)
+
+
+def test_seeded_random_tasks_match_ipopt():
+    """The random tasks of test_solver_comparison: the SQP's optimum is IPOPT's."""
+    rng = np.random.default_rng(2024)
+    for _ in range(6):
+        problem = random_problem(rng)
+        ipopt = solve_ipopt(problem, seed=0)
+        sqp = solve(problem, "sqp", seed=0)
+        assert ipopt.success and sqp.success, (ipopt.message, sqp.message)
+        assert independent_violation(problem, sqp.x) <= 1e-9 + 1e-11
+        assert sqp.fun <= ipopt.fun * (1.0 + 1e-7)
+        assert sqp.fun == pytest.approx(ipopt.fun, rel=1e-7)
+
+
+def test_local_run_from_an_infeasible_start_converges():
+    problem = paper_problem(max_acceleration_rad_s2=400.0, time_bounds_s=(0.01, 0.1))
+    model = PeakModel(problem)
+    run = run_local_sqp(model, np.full(4, 0.01), tolerance=1e-9, max_iterations=200)
+    assert model.linearise(np.full(4, 0.01)).max_violation > 1.0  # far outside
+    assert run.reason == "converged"
+    assert independent_violation(problem, run.times_s) <= 1e-9 + 1e-11
+
+
+def test_same_starts_as_ipopt():
+    problem = paper_problem(time_bounds_s=(0.01, 0.1))
+    assert np.array_equal(
+        solve(problem, "sqp", seed=5).history["start_s"],
+        solve_ipopt(problem, seed=5).history["start_s"],
+    )
+
+
+def test_free_family_is_a_clear_solver_error():
+    problem = dk.SegmentTimeProblem(
+        paper_problem().key_points_mm, dk.KinematicLimits(10.0), degrees=(4, 4, 4, 4)
+    )
+    result = solve(problem, "sqp", seed=0)
+    assert result.status is dk.SolverStatus.SOLVER_ERROR
+    assert "square family" in result.message and "ipopt_free" in result.message
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("max_iterations", 0), ("n_random_starts", -1), ("include_upper_start", "yes")],
+)
+def test_bad_options_name_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        solver_spec("sqp").options({field: value})
