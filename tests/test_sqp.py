@@ -54,15 +54,12 @@ def test_row_maxima_are_the_checkers_peaks(index):
         point = model.linearise(times)
         evaluation = problem.evaluate(times[None])
         # Per order: the largest row + 1 is the checker's peak ratio.
-        offset = 2 * point._blocks[0].points.size
-        for block in point._blocks[1:]:
-            size = block.points.size
-            rows = point.values[offset : offset + size]
-            ratio = getattr(evaluation.check, _RATIO[block.order])[0]
+        for order in problem.limits.active_orders:
+            rows = point.values[point.block_rows(order)]
+            ratio = getattr(evaluation.check, _RATIO[order])[0]
             assert np.max(rows) + 1.0 == pytest.approx(ratio, rel=1e-11)
-            offset += size
         # Overall: where the range rows are exact, the independent checker's max violation.
-        if point._range_bound is None or point.max_violation > RANGE_KEEP:
+        if not point.range_screened or point.max_violation > RANGE_KEEP:
             expected = independent_violation(problem, times)
             assert point.max_violation == pytest.approx(expected, rel=1e-9, abs=1e-11)
 
@@ -84,46 +81,33 @@ def test_gradients_of_the_largest_rows_match_finite_differences(index):
     n, checked = problem.n_segments, 0
     for times in _random_times(problem, rng, 6):
         point = model.linearise(times)
-        offset = 2 * point._blocks[0].points.size
-        for block in point._blocks[1:]:
-            shape = block.points.shape  # (n, J, K)
-            rows = point.values[offset : offset + block.points.size].reshape(shape)
-            gradients = point.gradients[offset : offset + block.points.size].reshape(*shape, n)
+        for order in problem.limits.active_orders:
+            shape = point.block_shape(order)  # (n, J, K)
+            rows = point.values[point.block_rows(order)].reshape(shape)
+            gradients = point.gradients[point.block_rows(order)].reshape(*shape, n)
             for segment in range(n):
                 for joint in range(shape[1]):
                     ordered = np.sort(rows[segment, joint])
                     if ordered[-1] - ordered[-2] < 1e-3 * (1.0 + abs(ordered[-1])):
                         continue  # two candidates tie: the peak has a kink there
                     best = int(np.argmax(rows[segment, joint]))
-                    step = 1e-6 * times
-                    numeric = np.array(
-                        [
-                            (
-                                _peak_value(
-                                    problem,
-                                    times + step[i] * _unit(n, i),
-                                    block.order,
-                                    segment,
-                                    joint,
-                                )
-                                - _peak_value(
-                                    problem,
-                                    times - step[i] * _unit(n, i),
-                                    block.order,
-                                    segment,
-                                    joint,
-                                )
-                            )
-                            / (2.0 * step[i])
-                            for i in range(n)
-                        ]
-                    )
+                    numeric = _numeric_gradient(problem, times, order, segment, joint)
                     analytic = gradients[segment, joint, best]
                     scale = np.max(np.abs(numeric)) + 1e-12
                     assert np.max(np.abs(analytic - numeric)) <= 1e-5 * scale
                     checked += 1
-            offset += block.points.size
     assert checked >= 10
+
+
+def _numeric_gradient(problem, times, order, segment, joint):
+    """Central differences of the checker's peak of (order, segment, joint), step 1e-6 t."""
+    gradient = np.zeros(times.size)
+    for i in range(times.size):
+        step = 1e-6 * times[i] * _unit(times.size, i)
+        high = _peak_value(problem, times + step, order, segment, joint)
+        low = _peak_value(problem, times - step, order, segment, joint)
+        gradient[i] = (high - low) / (2.0 * step[i])
+    return gradient
 
 
 def _unit(n, i):
@@ -138,8 +122,9 @@ def test_range_rows_gradient_matches_finite_differences():
     model = PeakModel(problem)
     times = np.array([0.07, 0.05, 0.05, 0.07])
     point = model.linearise(times)
-    assert point._range_bound is None  # the exact range rows are in play here
-    lower_rows = slice(point._blocks[0].points.size, 2 * point._blocks[0].points.size)
+    assert not point.range_screened  # the exact range rows are in play here
+    both = point.block_rows(0)
+    lower_rows = slice((both.start + both.stop) // 2, both.stop)  # angle under the lower limit
     best = lower_rows.start + int(np.argmax(point.values[lower_rows]))
 
     def lowest_angle_excess(t):

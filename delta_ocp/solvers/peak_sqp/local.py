@@ -30,7 +30,7 @@ import numpy as np
 from .qp import solve_dense_qp
 from .reduction import Linearisation, PeakModel
 
-__all__ = ["LocalRun", "run_local_sqp"]
+__all__ = ["LocalRun", "run_local_sqp", "run_lockstep"]
 
 #: Relative step, max|d| / max(t), below which the iterate has converged.
 STEP_TOLERANCE = 1e-11
@@ -84,42 +84,117 @@ class _Best:
 
 def run_local_sqp(model: PeakModel, start_s, *, tolerance: float, max_iterations: int) -> LocalRun:
     """Run the SQP from ``start_s`` (clipped into the bounds); see the module doc."""
+    starts = np.asarray(start_s, dtype=float)[None]
+    return run_lockstep(model, starts, tolerance=tolerance, max_iterations=max_iterations)[0]
+
+
+class _Run:
+    """One start's state between iterations."""
+
+    def __init__(self, point: Linearisation, tolerance: float) -> None:
+        self.point = point
+        self.initial = np.eye(point.times_s.size) / float(np.mean(point.times_s))
+        self.hessian = self.initial.copy()
+        self.penalty = 1.0
+        self.best = _Best(tolerance)
+        self.best.offer(point)
+        self.iterations = 0
+        self.linearisations = 1
+        self.reason: str | None = None
+        self.direction = self.multipliers = None
+        self.alpha = 1.0
+
+    def result(self) -> LocalRun:
+        chosen = self.best.point
+        reason = self.reason or "iteration cap"
+        return LocalRun(
+            chosen.times_s, chosen.max_violation, self.iterations, self.linearisations, reason
+        )
+
+
+def run_lockstep(
+    model: PeakModel, starts_s, *, tolerance: float, max_iterations: int
+) -> list[LocalRun]:
+    """Run the SQP from every start (S, n) at once, one batched linearisation per round.
+
+    The starts do not interact: each has its own iterate, model Hessian, penalty and
+    step length, and gives what it would alone, to rounding. Batching only shares the
+    NumPy calls, which for a few segments cost more in overhead than in arithmetic.
+    """
     lower, upper = model.problem.time_bounds_s
     radius = RADIUS_FRACTION * (upper - lower)
-    point = model.linearise(np.clip(np.asarray(start_s, dtype=float), lower, upper))
-    n = point.times_s.size
-    initial = np.eye(n) / float(np.mean(point.times_s))
-    hessian = initial.copy()
-    penalty, count, best = 1.0, 1, _Best(tolerance)
-    best.offer(point)
-    reason, iterations = "iteration cap", 0
-    while iterations < max_iterations:
-        step = _qp_step(point, hessian, lower, upper, radius)
-        if step is None and not np.allclose(hessian, initial):  # retry from a fresh model
-            hessian = initial.copy()
-            step = _qp_step(point, hessian, lower, upper, radius)
-        if step is None:
-            reason = "qp failed"
+    first = model.linearise_batch(np.clip(np.asarray(starts_s, dtype=float), lower, upper))
+    runs = [_Run(first.point(i), tolerance) for i in range(first.times_s.shape[0])]
+    while True:
+        live = [run for run in runs if run.reason is None and run.iterations < max_iterations]
+        if not live:
             break
-        direction, multipliers = step
-        iterations += 1
-        penalty = max(penalty, 1.5 * float(multipliers.sum()) + 1e-6)
-        trial, tried = _line_search(model, point, direction, penalty)
-        count += tried
-        if trial is None:
-            reason = "line search"
+        for run in live:
+            _take_qp_step(run, lower, upper, radius)
+        searching = [run for run in live if run.reason is None]
+        accepted = _lockstep_line_search(model, searching)
+        for run, trial in accepted:
+            _accept(run, trial)
+    return [run.result() for run in runs]
+
+
+def _take_qp_step(run: _Run, lower, upper, radius) -> None:
+    step = _qp_step(run.point, run.hessian, lower, upper, radius)
+    if step is None and not np.array_equal(run.hessian, run.initial):  # retry: fresh model
+        run.hessian = run.initial.copy()
+        step = _qp_step(run.point, run.hessian, lower, upper, radius)
+    if step is None:
+        run.reason = "qp failed"
+        return
+    run.direction, run.multipliers = step
+    run.iterations += 1
+    run.penalty = max(run.penalty, 1.5 * float(run.multipliers.sum()) + 1e-6)
+    run.alpha = 1.0
+
+
+def _lockstep_line_search(model: PeakModel, runs: list[_Run]) -> list[tuple[_Run, Linearisation]]:
+    """Backtrack every run's step at once: one batched linearisation per halving.
+
+    A run accepts the first alpha in 1, 1/2, ... whose exact merit falls by the Armijo
+    fraction of the predicted decrease; after ``MAX_HALVINGS`` it stops ("line search").
+    """
+    lower, upper = model.problem.time_bounds_s
+    accepted, pending = [], list(runs)
+    for _ in range(MAX_HALVINGS):
+        if not pending:
             break
-        best.offer(trial)
-        moved = np.max(np.abs(trial.times_s - point.times_s))
-        hessian = _bfgs_update(hessian, point, trial, multipliers)
-        point = trial
-        if moved <= STEP_TOLERANCE * np.max(point.times_s) and (
-            point.max_violation <= FEASIBILITY_TARGET
-        ):
-            reason = "converged"
-            break
-    chosen = best.point
-    return LocalRun(chosen.times_s, chosen.max_violation, iterations, count, reason)
+        trials = np.array([run.point.times_s + run.alpha * run.direction for run in pending])
+        batch = model.linearise_batch(np.clip(trials, lower, upper))
+        still = []
+        for index, run in enumerate(pending):
+            trial = batch.point(index)
+            run.linearisations += 1
+            if _merit(trial, run.penalty) <= _merit(
+                run.point, run.penalty
+            ) - ARMIJO * run.alpha * max(_predicted_decrease(run), 0.0):
+                accepted.append((run, trial))
+            else:
+                run.alpha *= 0.5
+                still.append(run)
+        pending = still
+    for run in pending:
+        run.reason = "line search"
+    return accepted
+
+
+def _predicted_decrease(run: _Run) -> float:
+    """The merit model's decrease: -1'd + nu (violation now - 0 after a full QP step)."""
+    return -float(run.direction.sum()) + run.penalty * max(run.point.max_violation, 0.0)
+
+
+def _accept(run: _Run, trial: Linearisation) -> None:
+    run.best.offer(trial)
+    moved = np.max(np.abs(trial.times_s - run.point.times_s))
+    run.hessian = _bfgs_update(run.hessian, run.point, trial, run.multipliers)
+    run.point = trial
+    small_step = moved <= STEP_TOLERANCE * np.max(trial.times_s)
+    if small_step and trial.max_violation <= FEASIBILITY_TARGET:
+        run.reason = "converged"
 
 
 def _qp_step(point: Linearisation, hessian, lower, upper, radius):
@@ -170,21 +245,6 @@ def _elastic_step(point, hessian, gradients, values, step_low, step_high):
 
 def _merit(point: Linearisation, penalty: float) -> float:
     return float(point.times_s.sum()) + penalty * max(point.max_violation, 0.0)
-
-
-def _line_search(model: PeakModel, point: Linearisation, direction, penalty):
-    """Return (accepted linearisation or None, number of trial points)."""
-    lower, upper = model.problem.time_bounds_s
-    base = _merit(point, penalty)
-    # The merit model's decrease: -1'd + nu * (violation now - 0 after a full QP step).
-    predicted = -float(direction.sum()) + penalty * max(point.max_violation, 0.0)
-    alpha = 1.0
-    for tried in range(1, MAX_HALVINGS + 1):
-        trial = model.linearise(np.clip(point.times_s + alpha * direction, lower, upper))
-        if _merit(trial, penalty) <= base - ARMIJO * alpha * max(predicted, 0.0):
-            return trial, tried
-        alpha *= 0.5
-    return None, MAX_HALVINGS
 
 
 def _bfgs_update(hessian, old: Linearisation, new: Linearisation, multipliers):

@@ -18,7 +18,7 @@ import numpy as np
 from ...check.scaling import certify_by_scaling
 from ...problem import SegmentTimeProblem
 from ..starts import start_rows
-from .local import LocalRun, run_local_sqp
+from .local import LocalRun, run_lockstep
 from .reduction import PeakModel
 
 __all__ = ["PeakSQPResult", "solve_peak_sqp"]
@@ -81,10 +81,7 @@ def solve_peak_sqp(
         tolerance=tolerance,
     )
     model = PeakModel(problem)
-    runs = [
-        run_local_sqp(model, row, tolerance=tolerance, max_iterations=max_iterations)
-        for row in rows
-    ]
+    runs = run_lockstep(model, rows, tolerance=tolerance, max_iterations=max_iterations)
     candidates = [_certified_point(problem, run, tolerance) for run in runs]
     clipped = np.clip(rows, *problem.time_bounds_s)
     start_violation = problem.evaluate(clipped).check.max_violation
