@@ -1,6 +1,7 @@
-"""Does IPOPT's default start policy ever miss? Count it on seeded random tasks of 4 to 16 segments.
+"""Does IPOPT's (or the SQP's) default ever miss? Count it on random tasks of 4 to 16 segments.
 
 Run: python benchmarks/bench_never_miss.py [--tasks 1000] [--first 20000] [--jobs 2]
+                                           [--solver ipopt|sqp]
 
 The tasks and the reference are those of the slow test
 ``tests/test_ipopt_random_tasks.py::test_long_random_tasks_with_active_bounds_1000``
@@ -13,6 +14,10 @@ expensive search: the improved PSO (20 x 200), then IPOPT from the PSO's answer,
 every candidate checked by the test's independent checker (numpy.polynomial roots,
 none of the package's spline or peak code).
 
+With ``--solver sqp`` the solver is the peak SQP and the reference that of
+``tests/test_sqp_random_tasks.py``'s slow runs (the improved PSO, and the SQP from
+the PSO's answer, the upper bounds, 20 random starts and 4,096 scaled shapes).
+
 A miss is: the default's certified answer failing the independent check, the
 default more than 1e-7 relative above the reference, or the default not certifying
 a task the reference solves. The script prints the count, the tasks by outcome, the
@@ -22,6 +27,7 @@ default's wall time by number of segments, and the worst gap.
 from __future__ import annotations
 
 import argparse
+import functools
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -36,22 +42,30 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 RELATIVE = 1e-7
 
 
-def one_task(seed: int) -> dict:
+def one_task(seed: int, solver: str = "ipopt") -> dict:
     """Solve task ``seed`` with the default and the reference; return what happened."""
     import warnings
 
     import test_ipopt_random_tasks as tasks
+    import test_sqp_random_tasks as sqp_tasks
 
+    from delta_ocp.solvers.registry import solve
     from delta_ocp.solvers.segment_nlp.solve import solve_ipopt
 
     warnings.simplefilter("ignore", RuntimeWarning)
     problem = tasks.random_task(seed, tasks.long_degrees(seed), first_solve=tasks.SCALED_START_ONLY)
     start = time.perf_counter()
-    result = solve_ipopt(problem, seed=seed)
+    if solver == "sqp":
+        result = solve(problem, "sqp", seed=seed)
+    else:
+        result = solve_ipopt(problem, seed=seed)
     wall = time.perf_counter() - start
     certified = bool(result.success and tasks._certified_independently(problem, result.x))
     candidates = [result.x] if result.success else []
-    reference = tasks.reference_total(problem, candidates, seed, tasks.LONG)
+    if solver == "sqp":
+        reference = sqp_tasks.reference_total(problem, candidates, seed)
+    else:
+        reference = tasks.reference_total(problem, candidates, seed, tasks.LONG)
     gap = (result.fun - reference) / reference if certified and np.isfinite(reference) else np.nan
     miss = (result.success and not certified) or (
         np.isfinite(reference) and (not certified or gap > RELATIVE)
@@ -72,12 +86,14 @@ def main() -> None:
     parser.add_argument("--tasks", type=int, default=1000)
     parser.add_argument("--first", type=int, default=20_000, help="first task seed")
     parser.add_argument("--jobs", type=int, default=2)
+    parser.add_argument("--solver", choices=("ipopt", "sqp"), default="ipopt")
     args = parser.parse_args()
-    print(machine())
+    print(machine(), f"solver {args.solver}")
     seeds = range(args.first, args.first + args.tasks)
     start = time.perf_counter()
+    task = functools.partial(one_task, solver=args.solver)
     with ProcessPoolExecutor(args.jobs) as pool:
-        rows = list(tqdm(pool.map(one_task, seeds, chunksize=4), total=len(seeds), unit="task"))
+        rows = list(tqdm(pool.map(task, seeds, chunksize=4), total=len(seeds), unit="task"))
     elapsed = time.perf_counter() - start
     misses = [r for r in rows if r["miss"]]
     solved = [r for r in rows if r["reference_solved"]]

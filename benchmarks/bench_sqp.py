@@ -1,0 +1,114 @@
+"""The peak SQP against IPOPT, side by side, by number of segments.
+
+Run: python benchmarks/bench_sqp.py [--repeats 5] [--segments 4 6 8 12 16] [--tasks 2]
+                                    [--cold]
+
+Both solvers run their default policy from the same five starts (the cheapest of 256
+exactly scaled shapes, the upper bounds, three seeded random points) to a point the
+exact checker certifies. For each problem (the paper's four cases, then seeded random
+tasks per segment count, those of ``bench_ipopt.py``) the two are alternated
+``--repeats`` times after one warm-up solve each (IPOPT's NLP build is in its warm-up,
+and is printed apart); the lines give both medians and minima, the ratio of the
+medians, both certified totals and their relative difference, and the SQP's iterations
+per start. The summary takes the median per segment count. ``--cold`` also times a
+first solve in a fresh process for each (imports and IPOPT's build included).
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+import warnings
+
+import numpy as np
+from _timing import machine
+from bench_ipopt import PAPER_CASES, random_task
+
+from delta_ocp.problem import paper_problem
+from delta_ocp.solvers.registry import solve
+
+SOLVERS = ("ipopt", "sqp")
+
+COLD_SCRIPT = """
+import time
+start = time.perf_counter()
+from delta_ocp.problem import paper_problem
+from delta_ocp.solvers.registry import solve
+result = solve(paper_problem(time_bounds_s=(0.01, 0.1)), {solver!r}, seed=0)
+print(time.perf_counter() - start, result.fun)
+"""
+
+
+def measure(label: str, problem, repeats: int) -> dict:
+    """Alternate the two solvers; print one line; return medians and totals."""
+    first = {}
+    for solver in SOLVERS:  # warm-up: IPOPT builds its NLPs here, the SQP imports SciPy
+        start = time.perf_counter()
+        solve(problem, solver, seed=0)
+        first[solver] = time.perf_counter() - start
+    walls = {solver: [] for solver in SOLVERS}
+    results = {}
+    for _ in range(repeats):
+        for solver in SOLVERS:
+            start = time.perf_counter()
+            results[solver] = solve(problem, solver, seed=0)
+            walls[solver].append(time.perf_counter() - start)
+    med = {s: float(np.median(walls[s])) for s in SOLVERS}
+    ipopt, sqp = results["ipopt"], results["sqp"]
+    gap = (sqp.fun - ipopt.fun) / ipopt.fun if ipopt.success and sqp.success else np.nan
+    print(
+        f"{label:30s} n={problem.n_segments:2d}  IPOPT {med['ipopt'] * 1e3:7.1f} ms "
+        f"(min {min(walls['ipopt']) * 1e3:6.1f}, first {first['ipopt'] * 1e3:6.0f})  "
+        f"SQP {med['sqp'] * 1e3:6.1f} ms (min {min(walls['sqp']) * 1e3:6.1f})  "
+        f"x{med['ipopt'] / med['sqp']:5.1f}  totals {ipopt.fun:.10f} / {sqp.fun:.10f} "
+        f"({ipopt.status.value}/{sqp.status.value}, SQP - IPOPT {gap:+.1e})  "
+        f"SQP iterations {sqp.info['iterations']}",
+        flush=True,
+    )
+    return {"n": problem.n_segments, **med, "gap": gap}
+
+
+def cold_first_solve(solver: str) -> float:
+    """Wall time of a first solve in a fresh interpreter (imports, builds), s."""
+    script = COLD_SCRIPT.format(solver=solver)
+    output = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, check=True
+    ).stdout
+    return float(output.split()[0])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--segments", type=int, nargs="+", default=[4, 6, 8, 12, 16])
+    parser.add_argument("--tasks", type=int, default=2, help="random tasks per segment count")
+    parser.add_argument("--cold", action="store_true", help="also time a fresh process")
+    args = parser.parse_args()
+    warnings.simplefilter("ignore", RuntimeWarning)
+    print(machine())
+    rows = [
+        measure(name, paper_problem(**kwargs), args.repeats) for name, kwargs in PAPER_CASES.items()
+    ]
+    for n in args.segments:
+        for seed in range(args.tasks):
+            rows.append(measure(f"random task {seed}", random_task(n, seed), args.repeats))
+    print("\nmedian over the problems of each segment count (ms):")
+    for n in sorted({row["n"] for row in rows}):
+        group = [row for row in rows if row["n"] == n]
+        ipopt = np.median([row["ipopt"] for row in group]) * 1e3
+        sqp = np.median([row["sqp"] for row in group]) * 1e3
+        worst = np.nanmax([row["gap"] for row in group])
+        print(
+            f"  {n:2d} segments ({len(group)} problems): IPOPT {ipopt:7.1f}  SQP {sqp:6.1f}  "
+            f"ratio {ipopt / sqp:5.1f}  largest (SQP - IPOPT) / IPOPT {worst:+.1e}"
+        )
+    if args.cold:
+        print("\nfirst solve in a fresh process (paper, t >= 0.01 s; imports and builds included):")
+        for solver in SOLVERS:
+            print(f"  {solver}: {cold_first_solve(solver) * 1e3:.0f} ms")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,120 @@
+"""The peak SQP on the seeded random tasks with active bounds, against a stronger search.
+
+The tasks are those of ``test_ipopt_random_tasks`` (same generators and seeds): the
+mixed families 4-3-3-4, 4-3-4, 3-5-3 and (5,) with a time bound pulled onto the
+optimum, and the 4-to-16-segment gate tasks of ``long_degrees``. The reference is
+the best total, each point checked by ``independent_violation`` (``conftest``: none
+of the package's spline, peak or range code), over: the improved PSO from one seed,
+and the SQP itself from the PSO result, the upper bounds, 20 random starts and the
+cheapest of 4,096 scaled shapes (another seed): 23 starts against the default's five.
+With ``with_ipopt`` (the default-run tests) IPOPT's default answer joins the
+reference; the slow runs leave it out, since on tasks that a cut bound makes
+infeasible IPOPT's fallback starts cost seconds (that module's 1,000-task run had
+no miss for IPOPT against a reference of its own). A miss is any of: the SQP's
+certified answer failing the independent check, the SQP more than 1e-7 relative above
+the reference, the SQP not certifying a task the reference solves.
+
+``pytest -m slow`` runs the 1,000 long tasks (seeds 20000-20999) and 500 mixed ones;
+``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in that module.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+from conftest import independent_violation
+from test_ipopt_random_tasks import (
+    ACCEPTED,
+    FAMILIES,
+    RELATIVE,
+    SCALED_START_ONLY,
+    long_degrees,
+    random_task,
+)
+
+from delta_ocp.solvers.registry import solve
+from delta_ocp.solvers.segment_nlp.solve import solve_ipopt
+from delta_ocp.solvers.swarm import solve_pso
+
+#: The reference's own SQP: many more starts than the default's five.
+STRONG_SQP = {"n_random_starts": 20, "n_scaled_samples": 4096}
+
+
+def _certified_independently(problem, times) -> bool:
+    lower, upper = problem.time_bounds_s
+    times = np.asarray(times, dtype=float)
+    inside = bool(np.all(np.isfinite(times)) and np.all((times >= lower) & (times <= upper)))
+    return inside and independent_violation(problem, times) <= ACCEPTED
+
+
+def reference_total(problem, candidates, seed: int, with_ipopt: bool = False) -> float:
+    """Best independently checked total over the candidates and the stronger search."""
+    if with_ipopt:
+        candidates = [*candidates, solve_ipopt(problem, seed=seed).x]
+    swarm = solve_pso(problem, variant="improved", seed=seed)
+    pso_start = [swarm.x] if np.all(np.isfinite(swarm.x)) else []
+    options = {**STRONG_SQP, "starts": tuple(map(tuple, pso_start)) or None}
+    strong = solve(problem, "sqp", seed=seed + 100_000, options=options)
+    points = [*candidates, *pso_start, strong.x]
+    totals = [float(np.sum(x)) for x in points if _certified_independently(problem, x)]
+    return min(totals, default=np.inf)
+
+
+def _miss(seed: int, long: bool, with_ipopt: bool) -> str | None:
+    if long:
+        problem = random_task(seed, long_degrees(seed), first_solve=SCALED_START_ONLY)
+    else:
+        problem = random_task(seed)
+    result = solve(problem, "sqp", seed=seed)
+    if result.success and not _certified_independently(problem, result.x):
+        return f"task {seed}: certified x={result.x} fails the independent check"
+    candidates = [result.x] if result.success else []
+    reference = reference_total(problem, candidates, seed, with_ipopt)
+    if not np.isfinite(reference):
+        return None
+    if not result.success:
+        return f"task {seed}: {result.status.value} but reference {reference!r} ({result.message})"
+    if result.fun > reference * (1.0 + RELATIVE):
+        return f"task {seed}: {result.fun!r} above reference {reference!r}"
+    return None
+
+
+def _run(seeds, long: bool = False, with_ipopt: bool = False) -> None:
+    shard = os.environ.get("DELTA_OCP_TASK_SHARD")
+    if shard:
+        index, count = (int(v) for v in shard.split("/"))
+        cycle = 13 if long else len(FAMILIES)
+        seeds = [s for s in seeds if (s // cycle) % count == index]
+    log = os.environ.get("DELTA_OCP_TASK_LOG")
+    misses = []
+    for seed in seeds:
+        miss = _miss(seed, long, with_ipopt)
+        if miss is not None:
+            misses.append(miss)
+        if log:
+            with open(log, "a") as stream:
+                stream.write(f"{seed} {'ok' if miss is None else miss}\n")
+    if log:
+        with open(log, "a") as stream:
+            stream.write(f"done: {len(misses)} misses in {len(seeds)} tasks\n")
+    assert not misses, f"{len(misses)} misses in {len(seeds)} tasks:\n" + "\n".join(misses)
+
+
+def test_mixed_family_tasks():
+    _run(range(4), with_ipopt=True)
+
+
+def test_long_tasks_and_the_one_the_scaled_start_alone_misses():
+    _run([20_007, 20_008, 20_337], long=True, with_ipopt=True)
+
+
+@pytest.mark.slow
+def test_mixed_family_tasks_500():
+    _run(range(1_000, 1_500))
+
+
+@pytest.mark.slow
+def test_long_random_tasks_1000():
+    _run(range(20_000, 21_000), long=True)
