@@ -58,9 +58,11 @@ def test_row_maxima_are_the_checkers_peaks(index):
             rows = point.values[point.block_rows(order)]
             ratio = getattr(evaluation.check, _RATIO[order])[0]
             assert np.max(rows) + 1.0 == pytest.approx(ratio, rel=1e-11)
-        # Overall: where the range rows are exact, the independent checker's max violation.
-        if not point.range_screened or point.max_violation > RANGE_KEEP:
-            expected = independent_violation(problem, times)
+        # Overall: every row is a valid lower bound of the independent checker's max
+        # violation, and equals it wherever it matters (above the keep thresholds).
+        expected = independent_violation(problem, times)
+        assert point.max_violation <= expected + 1e-11
+        if expected > RANGE_KEEP:
             assert point.max_violation == pytest.approx(expected, rel=1e-9, abs=1e-11)
 
 
@@ -84,7 +86,7 @@ def test_gradients_of_the_largest_rows_match_finite_differences(index):
         for order in problem.limits.active_orders:
             shape = point.block_shape(order)  # (n, J, K)
             rows = point.values[point.block_rows(order)].reshape(shape)
-            gradients = point.gradients[point.block_rows(order)].reshape(*shape, n)
+            gradients = point.gradients_of(point.block_rows(order)).reshape(*shape, n)
             for segment in range(n):
                 for joint in range(shape[1]):
                     ordered = np.sort(rows[segment, joint])
@@ -122,10 +124,10 @@ def test_range_rows_gradient_matches_finite_differences():
     model = PeakModel(problem)
     times = np.array([0.07, 0.05, 0.05, 0.07])
     point = model.linearise(times)
-    assert not point.range_screened  # the exact range rows are in play here
     both = point.block_rows(0)
-    lower_rows = slice((both.start + both.stop) // 2, both.stop)  # angle under the lower limit
-    best = lower_rows.start + int(np.argmax(point.values[lower_rows]))
+    lower_rows = both[both.size // 2 :]  # the angle under the lower limit
+    best = lower_rows[int(np.argmax(point.values[lower_rows]))]
+    assert point.values[best] > RANGE_KEEP  # near the limit: its candidates are exact
 
     def lowest_angle_excess(t):
         lower, upper = problem.geometry.joint_limits_rad
@@ -141,7 +143,7 @@ def test_range_rows_gradient_matches_finite_differences():
             for i in range(4)
         ]
     )
-    assert point.gradients[best] == pytest.approx(numeric, rel=1e-5, abs=1e-9)
+    assert point.gradients_of([best])[0] == pytest.approx(numeric, rel=1e-5, abs=1e-9)
 
 
 def test_qp_hand_derived_case():

@@ -212,7 +212,7 @@ def _plain_or_elastic_step(point: Linearisation, hessian, lower, upper, radius):
     times = point.times_s
     n = times.size
     rows = point.kept
-    gradients = point.gradients[rows]
+    gradients = point.kept_gradients
     values = point.values[rows]
     step_low = np.maximum(lower - times, -radius)
     step_high = np.minimum(upper - times, radius)
@@ -250,12 +250,11 @@ def _merit(point: Linearisation, penalty: float) -> float:
 def _bfgs_update(hessian, old: Linearisation, new: Linearisation, multipliers):
     """Damped BFGS (Powell) with the reduced constraints' gradient difference."""
     step = new.times_s - old.times_s
-    rows = old.kept
     active = multipliers > 0.0
-    weights, old_rows = multipliers[active], rows[active]
-    old_gradient = weights @ old.gradients[old_rows] if old_rows.size else 0.0
+    weights, old_rows = multipliers[active], old.kept[active]
+    old_gradient = weights @ old.kept_gradients[active] if old_rows.size else 0.0
     new_rows = new.same_peak(old_rows, old.points[old_rows])
-    new_gradient = weights @ new.gradients[new_rows] if old_rows.size else 0.0
+    new_gradient = weights @ new.gradients_of(new_rows) if old_rows.size else 0.0
     change = np.asarray(new_gradient - old_gradient, dtype=float) + np.zeros(step.size)
     curvature_step = hessian @ step
     step_curvature = float(step @ curvature_step)

@@ -16,15 +16,21 @@ A(rho) a = b with rho_i = t_i / t_{i+1} (:mod:`delta_ocp.trajectory.spline_syste
 
     da / drho_i = -A^-1 (A1_i + 2 rho_i A2_i) a,
 
-one more solve with the LU factors already at hand, and the chain rule to t.
-Rows far from their limit (``keep``) are left out of the linearisation, never out
-of ``max_violation``.
+where A1_i, A2_i touch only the two continuity rows of knot i: two columns of the
+inverse already at hand per knot, and the chain rule to t. Gradients are computed
+only for the rows that enter a QP. Rows far from their limit (``keep``) are left out
+of the linearisation, never out of ``max_violation`` when it is positive.
+
+Only polynomials that can come near a limit need their roots: a piece whose
+Bernstein hull stays ``RANGE_KEEP`` inside the joint range gets its angle rows at
+s = 0 only (a valid row, below that bound, so never kept and never the largest
+violation), which spares the companion eigenvalues of most pieces.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -42,20 +48,22 @@ __all__ = ["DEFAULT_KEEP", "RANGE_KEEP", "Linearisation", "LinearisationBatch", 
 DEFAULT_KEEP = -0.5
 
 #: The joint range's rows enter only within this fraction of the range width of a
-#: limit. While every piece's Bernstein hull stays that far inside (the usual case),
-#: the range rows are the hull's bound, which no angle can exceed, and their roots are
-#: not computed: the exact rows only matter near a limit.
+#: limit; a piece whose Bernstein hull stays that far inside gets no roots.
 RANGE_KEEP = -0.1
 
 
 @dataclass(frozen=True)
-class _OrderBlock:
-    """One derivative order's rows, shaped (S, n, J, K): batch, segment, joint, candidate."""
+class _Layout:
+    """What each row is, the same at every t: arrays (K,) over the rows of one vector."""
 
-    order: int
-    points: np.ndarray  # s of each candidate
-    values: np.ndarray  # signed q^(r)(s) (normalised time)
-    powers: np.ndarray  # (n, J, K, D + 1 - r): s^m, for the gradient
+    order: np.ndarray  # 0 for the joint range
+    segment: np.ndarray
+    joint: np.ndarray
+    side: np.ndarray  # +1 angle over the upper limit, -1 under the lower; +1 for rates
+    group: np.ndarray  # first row of the row's polynomial
+    group_size: np.ndarray
+    keep: np.ndarray  # threshold above which the row enters the QP
+    limit: np.ndarray  # the row's limit (rad/s^r), 1 for the range
 
 
 class PeakModel:
@@ -73,20 +81,49 @@ class PeakModel:
             )
         self.problem = problem
         self.keep = float(keep)
-        self.structure = spline_structure(problem.degrees)
-        self.rhs = self.structure.select @ problem.knots_rad  # (N, J)
+        self.structure = structure = spline_structure(problem.degrees)
+        self.rhs = structure.select @ problem.knots_rad  # (N, J)
         self.n_segments = problem.n_segments
-        self.orders = problem.limits.active_orders
-        self.limits = {r: np.asarray(problem.limits.by_order(r), float) for r in self.orders}
+        self.n_joints = int(problem.knots_rad.shape[1])
+        self.orders = (0, *problem.limits.active_orders)
+        self.limits = {r: np.asarray(problem.limits.by_order(r), float) for r in self.orders[1:]}
         self.joint_limits_rad = tuple(float(v) for v in problem.geometry.joint_limits_rad)
-        self._gather = _padding_index(self.structure)
-        self._bernstein = bernstein_matrix(self.structure.max_degree)
-        self._row_groups = None
-        degree = self.structure.max_degree
+        self._gather = _padding_index(structure)
+        self._bernstein = bernstein_matrix(structure.max_degree)
+        degree = structure.max_degree
         self._falling = {
             r: np.array([falling_factorial(m, r) for m in range(r, degree + 1)], float)
-            for r in (0, *self.orders)
+            for r in self.orders
         }
+        self._knot_rows = _continuity_rows(structure)
+        self.candidates = {r: _candidate_count(degree - r) for r in self.orders}
+        self.layout = self._layout()
+
+    def _layout(self) -> _Layout:
+        n, joints = self.n_segments, self.n_joints
+        columns = {name: [] for name in ("order", "segment", "joint", "side", "keep", "group")}
+        offset = 0
+        for order in self.orders:
+            count = self.candidates[order]
+            for side in (1, -1) if order == 0 else (1,):
+                segment, joint, _ = np.meshgrid(
+                    np.arange(n), np.arange(joints), np.arange(count), indexing="ij"
+                )
+                size = segment.size
+                columns["order"].append(np.full(size, order))
+                columns["segment"].append(segment.ravel())
+                columns["joint"].append(joint.ravel())
+                columns["side"].append(np.full(size, side))
+                columns["keep"].append(np.full(size, RANGE_KEEP if order == 0 else self.keep))
+                columns["group"].append(offset + count * (np.arange(size) // count))
+                offset += size
+        arrays = {name: np.concatenate(parts) for name, parts in columns.items()}
+        group_size = np.array([self.candidates[r] for r in arrays["order"]])
+        limit = np.ones(arrays["order"].size)
+        for order in self.orders[1:]:
+            rows = arrays["order"] == order
+            limit[rows] = self.limits[order][arrays["joint"][rows]]
+        return _Layout(**arrays, group_size=group_size, limit=limit)
 
     def linearise(self, segment_times_s) -> Linearisation:
         """Return the rows at one time vector (n,); gradients are computed on request."""
@@ -98,29 +135,6 @@ class PeakModel:
         # One inverse per vector serves its coefficients and their n derivatives.
         inverse = np.linalg.inv(self.structure.matrix(times))
         return LinearisationBatch(self, times, inverse, inverse @ self.rhs)
-
-    @property
-    def row_groups(self) -> tuple[np.ndarray, np.ndarray]:
-        """(first row, number of rows) of each row's polynomial, each (K,); set on first use."""
-        return self._row_groups
-
-    def _set_row_groups(self, blocks) -> None:
-        starts, sizes, offset = [], [], 0
-        for block in (blocks[0], *blocks):  # the angle block gives two sets of rows
-            polys, size = block.points.shape[1] * block.points.shape[2], block.points.shape[3]
-            first = offset + size * np.arange(polys)
-            starts.append(np.repeat(first, size))
-            sizes.append(np.full(polys * size, size))
-            offset += polys * size
-        self._row_groups = (np.concatenate(starts), np.concatenate(sizes))
-
-    @cached_property
-    def range_candidates(self) -> int:
-        """K of the angle rows: the candidates critical_points gives for q' (fixed by D)."""
-        degree = self.structure.max_degree
-        probe = np.ones((1, degree + 1))
-        with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
-            return int(critical_points(derivative(probe)).shape[-1])
 
     def padded(self, flat: np.ndarray) -> np.ndarray:
         """(..., N, J) stacked coefficients -> (..., n, D + 1, J), zero-padded."""
@@ -136,16 +150,38 @@ def _padding_index(structure) -> np.ndarray:
     return index
 
 
+def _continuity_rows(structure):
+    """(rows (n - 1, 2), A1 rows, A2 rows (n - 1, 2, N)): the rows knot i's ratio touches."""
+    count = structure.n_segments - 1
+    rows = np.zeros((count, 2), dtype=int)
+    for i in range(count):
+        touched = np.flatnonzero(np.any(structure.a1[i] != 0, 1) | np.any(structure.a2[i] != 0, 1))
+        if touched.size != 2:  # the C1 and C2 rows of the knot, nothing else
+            raise AssertionError(f"knot {i} touches rows {touched.tolist()}, expected 2")
+        rows[i] = touched
+    index = np.arange(count)[:, None]
+    return rows, structure.a1[index, rows], structure.a2[index, rows]
+
+
+def _candidate_count(degree: int) -> int:
+    """K: the candidates critical_points gives for a polynomial of this degree's derivative."""
+    probe = np.ones((1, degree + 1))
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        return int(critical_points(derivative(probe)).shape[-1])
+
+
 class LinearisationBatch:
-    """The rows of S time vectors: values now, gradients on first use.
+    """The rows of S time vectors: values now, gradients of chosen rows on request.
 
     Attributes
     ----------
     times_s : ndarray (S, n)
-    values : ndarray (S, K), every candidate's row (<= 0 feasible)
-    max_violation : ndarray (S,), max of ``values`` (the checker's max_violation, to rounding)
-    kept : list of S index arrays, the rows above ``keep`` (``RANGE_KEEP`` for the range)
+    values : ndarray (S, K), every row (<= 0 feasible)
+    signed : ndarray (S, K), q^(r)(s) at each row's candidate (normalised time)
     points : ndarray (S, K), each row's candidate s
+    max_violation : ndarray (S,), max of ``values``: the checker's max_violation to
+        rounding wherever it exceeds the keep thresholds (all of it that matters)
+    kept : list of S index arrays, the rows that enter the QP
     """
 
     def __init__(self, model: PeakModel, times, inverse, flat) -> None:
@@ -153,122 +189,105 @@ class LinearisationBatch:
         self.times_s = times
         self._inverse = inverse
         self._flat = flat  # (S, N, J)
-        self.coefficients = model.padded(flat)  # (S, n, D + 1, J)
-        # Polynomials per (segment, joint), powers last, for the root finders.
-        by_poly = self.coefficients.transpose(0, 1, 3, 2)  # (S, n, J, D + 1)
-        hull = by_poly @ model._bernstein.T  # Bernstein coefficients
-        lower, upper = model.joint_limits_rad
-        excess = np.maximum(lower - hull.min(axis=(1, 2, 3)), hull.max(axis=(1, 2, 3)) - upper)
-        excess /= upper - lower
-        # The angle rows are exact for the whole batch as soon as one hull comes near.
-        self._range_bound = excess if np.all(excess <= RANGE_KEEP) else None
-        orders = (0, *model.orders) if self._range_bound is None else model.orders
-        blocks = [_order_block(by_poly, r, model._falling[r]) for r in orders]
-        if self._range_bound is not None:  # the hull bounds every angle row: no roots
-            blocks.insert(0, _screened_block(by_poly, model.range_candidates))
-        self._blocks = blocks
-        if model._row_groups is None:
-            model._set_row_groups(blocks)
+        coefficients = model.padded(flat)  # (S, n, D + 1, J)
+        by_poly = coefficients.transpose(0, 1, 3, 2)  # (S, n, J, D + 1), powers last
+        points, signed = [], []
+        for order in model.orders:
+            block_points, block_values = _order_block(model, by_poly, order)
+            copies = 2 if order == 0 else 1
+            points += [block_points.reshape(len(times), -1)] * copies
+            signed += [block_values.reshape(len(times), -1)] * copies
+        self.points = np.concatenate(points, axis=1)
+        self.signed = np.concatenate(signed, axis=1)
         self.values = self._row_values()
         self.max_violation = self.values.max(axis=1)
-        n_range = 2 * self._block_size(0)
-        keep = np.full(self.values.shape[1], model.keep)
-        keep[:n_range] = RANGE_KEEP
-        above = (self.values > keep) & ~self._repeated()
+        above = (self.values > model.layout.keep) & ~self._repeated()
         self.kept = [np.flatnonzero(row) for row in above]
+
+    def _row_values(self) -> np.ndarray:
+        layout = self.model.layout
+        lower, upper = self.model.joint_limits_rad
+        # Range rows: side * angle - (upper or -lower), over the width; rate rows:
+        # |q^(r)(s)| / (t_k^r L) - 1.
+        offset = np.where(layout.side > 0, upper, -lower)
+        angle = (layout.side * self.signed - offset) / (upper - lower)
+        scale = self.times_s[:, layout.segment] ** layout.order * layout.limit
+        rate = np.abs(self.signed) / scale - 1.0
+        return np.where(layout.order == 0, angle, rate)
 
     def _repeated(self) -> np.ndarray:
         """(S, K): rows whose candidate repeats an earlier one of its polynomial (the same
         row twice, e.g. a root clipped onto an end point): one copy is enough for the QP."""
-        batch = self.times_s.shape[0]
-        parts = []
-        for index, block in enumerate(self._blocks):
-            points = block.points
-            same = np.abs(points[..., :, None] - points[..., None, :]) <= 1e-12
-            earlier = np.tril(np.ones(same.shape[-2:], dtype=bool), k=-1)
-            repeated = np.any(same & earlier, axis=-1).reshape(batch, -1)
-            parts += [repeated, repeated] if index == 0 else [repeated]
-        return np.concatenate(parts, axis=1)
-
-    def _block_size(self, index: int) -> int:
-        return int(np.prod(self._blocks[index].points.shape[1:]))
+        layout = self.model.layout
+        # Sort each row's candidate within its group; a candidate equal to the previous one
+        # of the same group is a repeat.
+        key = self.points + 4.0 * layout.group  # groups apart, s in [0, 1]
+        order = np.argsort(key, axis=1, kind="stable")
+        ordered = np.take_along_axis(key, order, axis=1)
+        repeat_sorted = np.zeros_like(ordered, dtype=bool)
+        repeat_sorted[:, 1:] = np.diff(ordered, axis=1) <= 1e-12
+        repeated = np.empty_like(repeat_sorted)
+        np.put_along_axis(repeated, order, repeat_sorted, axis=1)
+        return repeated
 
     def point(self, index: int) -> Linearisation:
         """The rows of time vector ``index`` alone."""
         return Linearisation(self, index)
 
-    def _row_values(self) -> np.ndarray:
-        model, times = self.model, self.times_s
-        batch = times.shape[0]
-        lower, upper = model.joint_limits_rad
-        width = upper - lower
-        if self._range_bound is None:
-            angle = self._blocks[0].values.reshape(batch, -1)
-            parts = [(angle - upper) / width, (lower - angle) / width]
-        else:
-            bound = self._range_bound[:, None]
-            parts = [np.broadcast_to(bound, (batch, 2 * self._block_size(0)))]
-        for block in self._blocks[1:]:
-            scale = times[:, :, None, None] ** block.order * model.limits[block.order][:, None]
-            parts.append((np.abs(block.values) / scale).reshape(batch, -1) - 1.0)
-        return np.concatenate(parts, axis=1)
-
     @cached_property
-    def points(self) -> np.ndarray:
-        batch = self.times_s.shape[0]
-        angle = self._blocks[0].points.reshape(batch, -1)
-        others = [b.points.reshape(batch, -1) for b in self._blocks[1:]]
-        return np.concatenate([angle, angle, *others], axis=1)
-
-    @cached_property
-    def gradients(self) -> np.ndarray:
-        """d row / d t of every row, shape (S, K, n) (candidates held fixed: the envelope)."""
-        model, times = self.model, self.times_s
-        batch, n = times.shape
-        da_dt = self._coefficient_derivatives()  # (S, n_t, n, D + 1, J)
-        lower, upper = model.joint_limits_rad
-        width = upper - lower
-        parts = []
-        for block in self._blocks:
-            r = block.order
-            if r == 0 and self._range_bound is not None:  # never kept: no gradient needed
-                parts.append(np.zeros((batch, 2 * self._block_size(0), n)))
-                continue
-            # d q^(r)(s) / dt = sum_m s^m (m + r)! / m! da_{m + r} / dt, per (k, j, candidate)
-            scaled = da_dt[:, :, :, r:, :] * model._falling[r][:, None]
-            slope = np.einsum("bnjkm,btnmj->bnjkt", block.powers, scaled)  # (S, n, J, K, n_t)
-            if r == 0:
-                slope = slope.reshape(batch, -1, n) / width
-                parts += [slope, -slope]
-                continue
-            scale = times[:, :, None, None] ** r * model.limits[r][:, None]  # (S, n, J, 1)
-            gradient = (np.sign(block.values) / scale)[..., None] * slope
-            # The 1 / t_k^r factor of segment k's own rows.
-            ratio = np.abs(block.values) / scale  # (S, n, J, K)
-            own = np.arange(n)
-            gradient[:, own, :, :, own] -= (
-                r * ratio.transpose(1, 0, 2, 3) / times.T[:, :, None, None]
-            )
-            parts.append(gradient.reshape(batch, -1, n))
-        return np.concatenate(parts, axis=1)
-
-    def _coefficient_derivatives(self) -> np.ndarray:
+    def coefficient_derivatives(self) -> np.ndarray:
         """da / dt, shape (S, n_t, n, D + 1, J), from the inverses of A already at hand."""
-        structure, times = self.model.structure, self.times_s
+        times = self.times_s
         batch, n = times.shape
-        if n == 1:
-            return np.zeros((batch, 1, *self.coefficients.shape[1:]))
-        rho = times[:, :-1] / times[:, 1:]  # (S, n - 1)
-        # (S, n - 1, N, N): dA / drho_i = A1_i + 2 rho_i A2_i
-        slope_matrix = structure.a1 + 2.0 * rho[:, :, None, None] * structure.a2
-        rhs = -(slope_matrix @ self._flat[:, None])  # (S, n - 1, N, J)
-        da_drho = self._inverse[:, None] @ rhs
         size, joints = self._flat.shape[1:]
+        if n == 1:
+            return np.zeros((batch, 1, n, self.model.structure.max_degree + 1, joints))
+        rows, first, second = self.model._knot_rows
+        rho = times[:, :-1] / times[:, 1:]  # (S, n - 1)
+        # (A1_i + 2 rho_i A2_i) a on knot i's two rows: (S, n - 1, 2, J)
+        touched = (first + 2.0 * rho[:, :, None, None] * second) @ self._flat[:, None]
+        columns = self._inverse[:, :, rows]  # (S, N, n - 1, 2): A^-1's columns there
+        da_drho = -np.einsum("bnir,birj->binj", columns, touched)  # (S, n - 1, N, J)
         # rho_i = t_i / t_{i+1}: d rho_i / d t_i = 1 / t_{i+1}, d / d t_{i+1} = -rho_i / t_{i+1}
         da_dt = np.zeros((batch, n, size, joints))
         da_dt[:, :-1] += da_drho / times[:, 1:, None, None]
         da_dt[:, 1:] -= da_drho * (rho / times[:, 1:])[:, :, None, None]
         return self.model.padded(da_dt)
+
+    def gradients_of(self, index: int, rows: np.ndarray) -> np.ndarray:
+        """d row / d t of the given rows of vector ``index``, (len(rows), n), candidates held
+        fixed (the envelope theorem)."""
+        model, layout = self.model, self.model.layout
+        times = self.times_s[index]
+        n = times.size
+        if rows.size == 0:
+            return np.zeros((0, n))
+        order, segment, joint = layout.order[rows], layout.segment[rows], layout.joint[rows]
+        degree = model.structure.max_degree
+        powers = np.arange(degree + 1)
+        s = self.points[index, rows]
+        # q^(r)(s) = sum_m m! / (m - r)! s^(m - r) a_m: the weight of each a_m per row.
+        shifted = np.maximum(powers[None, :] - order[:, None], 0)
+        weights = _falling_table(degree)[order] * s[:, None] ** shifted
+        da_dt = self.coefficient_derivatives[index]  # (n_t, n, D + 1, J)
+        # (rows, n_t, D + 1): the two index arrays, split by a slice, come first.
+        slope = np.einsum("rm,rtm->rt", weights, da_dt[:, segment, :, joint])
+        # Range rows: +-slope / width. Rate rows: sign(q^(r)) slope / (t_k^r L) minus the
+        # derivative of the 1 / t_k^r factor of the row's own segment (zero for r = 0).
+        lower, upper = model.joint_limits_rad
+        angle = order == 0
+        scale = np.where(angle, upper - lower, times[segment] ** order * layout.limit[rows])
+        sign = np.where(angle, layout.side[rows], np.sign(self.signed[index, rows]))
+        gradient = (sign / scale)[:, None] * slope
+        ratio = self.values[index, rows] + 1.0
+        gradient[np.arange(rows.size), segment] -= order * ratio / times[segment]
+        return gradient
+
+
+@lru_cache(maxsize=8)
+def _falling_table(degree: int) -> np.ndarray:
+    """(4, D + 1): m! / (m - r)! for r = 0..3 (0 where m < r)."""
+    return np.array([[falling_factorial(m, r) for m in range(degree + 1)] for r in range(4)])
 
 
 class Linearisation:
@@ -277,10 +296,9 @@ class Linearisation:
     Attributes
     ----------
     times_s : ndarray (n,)
-    values : ndarray (K,), every candidate's row (<= 0 feasible)
-    kept : ndarray of int, the rows above ``keep``
+    values, points : ndarray (K,), every row and its candidate s
+    kept : ndarray of int, the rows that enter the QP
     max_violation : float
-    points, gradients : ndarray (K,), (K, n)
     """
 
     def __init__(self, batch: LinearisationBatch, index: int) -> None:
@@ -288,35 +306,27 @@ class Linearisation:
         self._index = index
         self.times_s = batch.times_s[index]
         self.values = batch.values[index]
+        self.points = batch.points[index]
         self.kept = batch.kept[index]
         self.max_violation = float(batch.max_violation[index])
 
-    @property
-    def points(self) -> np.ndarray:
-        return self._batch.points[self._index]
+    @cached_property
+    def kept_gradients(self) -> np.ndarray:
+        """(len(kept), n): the gradients of the kept rows."""
+        return self._batch.gradients_of(self._index, self.kept)
 
-    @property
-    def gradients(self) -> np.ndarray:
-        return self._batch.gradients[self._index]
+    def gradients_of(self, rows: np.ndarray) -> np.ndarray:
+        """(len(rows), n): the gradients of any rows."""
+        return self._batch.gradients_of(self._index, np.asarray(rows, dtype=int))
 
-    @property
-    def range_screened(self) -> bool:
-        """True when the angle rows are the Bernstein hull's bound (no limit near)."""
-        return self._batch._range_bound is not None
+    def block_rows(self, order: int) -> np.ndarray:
+        """The indices of derivative ``order``'s rows (0: the joint range, both sides)."""
+        return np.flatnonzero(self._batch.model.layout.order == order)
 
-    def block_rows(self, order: int) -> slice:
-        """The rows of derivative ``order`` (0: the joint range, both sides), as a slice."""
-        sizes = [2 * self._batch._block_size(0)] + [
-            self._batch._block_size(i) for i in range(1, len(self._batch._blocks))
-        ]
-        orders = [b.order for b in self._batch._blocks]
-        first = sum(sizes[: orders.index(order)])
-        return slice(first, first + sizes[orders.index(order)])
-
-    def block_shape(self, order: int) -> tuple[int, ...]:
+    def block_shape(self, order: int) -> tuple[int, int, int]:
         """(n, J, K) of derivative ``order``'s rows (one side for the range)."""
-        orders = [b.order for b in self._batch._blocks]
-        return self._batch._blocks[orders.index(order)].points.shape[1:]
+        model = self._batch.model
+        return (model.n_segments, model.n_joints, model.candidates[order])
 
     def same_peak(self, rows: np.ndarray, points: np.ndarray) -> np.ndarray:
         """Return, for each row of another time vector's linearisation, this one's row of
@@ -328,25 +338,35 @@ class Linearisation:
         """
         if rows.size == 0:
             return rows
-        starts, sizes = self._batch.model.row_groups
-        first, size = starts[rows], sizes[rows]
+        layout = self._batch.model.layout
+        first, size = layout.group[rows], layout.group_size[rows]
         offsets = np.arange(int(size.max()))[None, :]
         candidates = np.minimum(first[:, None] + offsets, first[:, None] + size[:, None] - 1)
         nearest = np.argmin(np.abs(self.points[candidates] - points[:, None]), axis=1)
         return candidates[np.arange(rows.size), nearest]
 
 
-def _order_block(by_poly: np.ndarray, order: int, falling: np.ndarray) -> _OrderBlock:
-    """Candidates and signed values of q^(order) for every (segment, joint) polynomial."""
-    values_poly = by_poly[..., order:] * falling  # q^(r), powers last
-    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
-        points = critical_points(derivative(values_poly))  # (S, n, J, K)
-    powers = points[..., None] ** np.arange(values_poly.shape[-1])  # (S, n, J, K, D + 1 - r)
+def _order_block(model: PeakModel, by_poly: np.ndarray, order: int):
+    """(points, signed values) of q^(order), each (S, n, J, K), for every polynomial.
+
+    For the joint range (order 0) only the pieces whose Bernstein hull comes within
+    ``RANGE_KEEP`` of a limit get their roots; the others keep s = 0 throughout.
+    """
+    values_poly = by_poly[..., order:] * model._falling[order]  # q^(r), powers last
+    slope = derivative(values_poly)
+    count = model.candidates[order]
+    if order == 0:
+        hull = by_poly @ model._bernstein.T
+        lower, upper = model.joint_limits_rad
+        excess = np.maximum(lower - hull.min(axis=-1), hull.max(axis=-1) - upper)
+        near = excess / (upper - lower) > RANGE_KEEP  # (S, n, J)
+        points = np.zeros((*by_poly.shape[:3], count))
+        if np.any(near):
+            with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+                points[near] = critical_points(slope[near])
+    else:
+        with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+            points = critical_points(slope)  # (S, n, J, K)
+    powers = points[..., None] ** np.arange(values_poly.shape[-1])
     values = np.einsum("bnjkm,bnjm->bnjk", powers, values_poly)
-    return _OrderBlock(order, points, values, powers)
-
-
-def _screened_block(by_poly: np.ndarray, candidates: int) -> _OrderBlock:
-    """The angle block's layout without its roots (every row is the hull's bound)."""
-    shape = (*by_poly.shape[:3], candidates)
-    return _OrderBlock(0, np.zeros(shape), np.zeros(shape), np.zeros((*shape, by_poly.shape[-1])))
+    return points, values
