@@ -16,7 +16,7 @@ counted) into a temporary folder and prints its wall time by section:
   apart in a fresh process, the IPOPT builds every worker pays once per case's shape
   (first solve minus a second one); what remains of ``jobs x runs`` is pool start-up,
   pickling and the journal's appends;
-- the journal's cost: the run's 600 rows appended again into a fresh store, with the
+- the journal's cost: the run's rows appended again into a fresh store, with the
   store's batched fsync and with one fsync per row, side by side; and its final rewrite.
 """
 
@@ -60,6 +60,8 @@ def _family(solver: str) -> str:
         return "PSO"
     if "ipopt" in solver:
         return "IPOPT"
+    if solver == "sqp":
+        return "SQP"
     return "other"
 
 

@@ -15,8 +15,8 @@ difference follows each active peak to the nearest candidate of the same polynom
 the new point (``Linearisation.same_peak``): the gradient of the reduced constraint,
 whose curvature includes the peak's motion in s, not that of a row at fixed s.
 
-The run stops when a step no longer moves the times (relative ``STEP_TOLERANCE``) at a
-point inside ``FEASIBILITY_TARGET``, when the line search fails, or at
+The run stops when the QP's step (or the step taken) is below ``STEP_TOLERANCE`` of the
+times at a point inside ``FEASIBILITY_TARGET``, when the line search fails, or at
 ``max_iterations``. It returns its cheapest iterate within the caller's tolerance, by
 the model's own rows; the caller certifies it with the exact checker.
 """
@@ -32,8 +32,12 @@ from .reduction import Linearisation, PeakModel
 
 __all__ = ["LocalRun", "run_local_sqp", "run_lockstep"]
 
-#: Relative step, max|d| / max(t), below which the iterate has converged.
-STEP_TOLERANCE = 1e-11
+#: Relative step, max|d| / max(t), below which the iterate has converged: the QP's step
+#: is the distance to the local optimum to first order, far below the 1e-7 of the
+#: never-miss tests (steps of 1e-11 and less were seen to stall on the merit's rounding).
+STEP_TOLERANCE = 1e-9
+#: Relative step below which the line search stops halving: no representable progress.
+SMALLEST_STEP = 1e-15
 #: Violation the run drives to before it may stop on a small step (below the certificate's).
 FEASIBILITY_TARGET = 1e-12
 #: Step halvings of the line search before it gives up.
@@ -131,11 +135,19 @@ def run_lockstep(
             break
         for run in live:
             _take_qp_step(run, lower, upper, radius)
+            if run.reason is None and _at_optimum(run):
+                run.reason = "converged"
         searching = [run for run in live if run.reason is None]
         accepted = _lockstep_line_search(model, searching)
         for run, trial in accepted:
             _accept(run, trial)
     return [run.result() for run in runs]
+
+
+def _at_optimum(run: _Run) -> bool:
+    """The QP's step is below the tolerance at a feasible point: a KKT point to first order."""
+    small = np.max(np.abs(run.direction)) <= STEP_TOLERANCE * np.max(run.point.times_s)
+    return bool(small and run.point.max_violation <= FEASIBILITY_TARGET)
 
 
 def _take_qp_step(run: _Run, lower, upper, radius) -> None:
@@ -175,7 +187,11 @@ def _lockstep_line_search(model: PeakModel, runs: list[_Run]) -> list[tuple[_Run
                 accepted.append((run, trial))
             else:
                 run.alpha *= 0.5
-                still.append(run)
+                step = run.alpha * np.max(np.abs(run.direction))
+                if step > SMALLEST_STEP * np.max(run.point.times_s):
+                    still.append(run)
+                else:
+                    run.reason = "line search"
         pending = still
     for run in pending:
         run.reason = "line search"
