@@ -13,7 +13,7 @@ from test_solver_comparison import random_problem
 
 import delta_ocp as dk
 from delta_ocp.problem import paper_problem
-from delta_ocp.solvers.peak_sqp.local import run_local_sqp
+from delta_ocp.solvers.peak_sqp.local import run_local_sqp, run_lockstep
 from delta_ocp.solvers.peak_sqp.qp import solve_dense_qp
 from delta_ocp.solvers.peak_sqp.reduction import RANGE_KEEP, PeakModel
 from delta_ocp.solvers.registry import solve, solver_spec
@@ -238,3 +238,28 @@ def test_free_family_is_a_clear_solver_error():
 def test_bad_options_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):
         solver_spec("sqp").options({field: value})
+
+
+def test_lockstep_runs_equal_their_runs_alone():
+    """Batching the starts shares NumPy calls only: each run gives what it gives alone."""
+    problem = paper_problem(max_acceleration_rad_s2=400.0, time_bounds_s=(0.01, 0.1))
+    model = PeakModel(problem)
+    starts = solve(problem, "sqp", seed=3).history["start_s"]
+    together = run_lockstep(model, starts, tolerance=1e-9, max_iterations=200)
+    for start, joint in zip(starts, together, strict=True):
+        alone = run_local_sqp(model, start, tolerance=1e-9, max_iterations=200)
+        assert alone.iterations == joint.iterations
+        assert alone.times_s == pytest.approx(joint.times_s, rel=1e-12)
+
+
+def test_infeasible_box_ends_not_certified_at_its_least_violating_point():
+    # 30 ms per segment is far too short for 10 rad/s: every point of the box violates.
+    problem = paper_problem(time_bounds_s=(0.01, 0.03))
+    result = solve(problem, "sqp", seed=0)
+    assert result.status is dk.SolverStatus.NOT_CERTIFIED
+    upper = problem.evaluate(problem.upper_bounds_s[None]).check.max_violation[0]
+    assert upper > 0.5  # truly infeasible
+    # The answer is the least violating point the runs met: no worse than the top corner
+    # (the upper-bound start), here better (the shape matters, not only the speed).
+    assert result.max_violation <= upper
+    assert np.all(result.x <= 0.03 + 1e-15)
