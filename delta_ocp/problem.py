@@ -175,18 +175,25 @@ class SegmentTimeProblem:
             self.knots_rad, segment_times_s, self.degrees, None if free is None else free[0]
         )
 
-    def evaluate(self, segment_times_s) -> SwarmEvaluation:
+    def evaluate(self, segment_times_s, *, joint_range: bool = True) -> SwarmEvaluation:
         """Return total time and exact feasibility for a batch (B, n) of time vectors.
 
         ``check.max_violation`` covers the rate limits and the joint range over the
         motion, so a swarm sees both; ``check.feasible`` is the in-loop rule
         (max_violation <= 0). The verdict reported for an answer is :meth:`certify`'s.
+        ``joint_range=False`` leaves the range out (``max_violation`` is then the rates'
+        alone, the peaks and ratios unchanged): for callers that only need the rate
+        ratios, such as the exact time scaling, which cannot change the path.
         """
         times = validate_segment_times(segment_times_s, self.n_segments)
         free = self.free_coefficients(times)
         coefficients = self.family.coefficients(times, self._prepared_knots, free)
         peaks = exact_peaks(coefficients, times)
-        range_violation = joint_range_violation(coefficients, self.geometry.joint_limits_rad)
+        range_violation = (
+            joint_range_violation(coefficients, self.geometry.joint_limits_rad)
+            if joint_range
+            else None
+        )
         check = check_limits(peaks, self.limits, joint_range_violation=range_violation)
         return SwarmEvaluation(times.sum(axis=1), check, peaks)
 

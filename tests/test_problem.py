@@ -128,3 +128,19 @@ def test_limits_must_be_a_record():
 def test_bad_times_are_rejected(problem, times):
     with pytest.raises(DeltaOCPError, match="segment_times_s"):
         problem.evaluate(times)
+
+
+def test_evaluate_without_the_joint_range_keeps_the_rates():
+    from delta_ocp.problem import paper_problem
+
+    # The paper task's third joint comes within 5 deg of -40 deg: the range is in play.
+    problem = paper_problem(max_acceleration_rad_s2=400.0, time_bounds_s=(0.01, 0.1))
+    times = np.random.default_rng(4).uniform(0.01, 0.1, size=(64, 4))
+    full = problem.evaluate(times).check
+    rates = problem.evaluate(times, joint_range=False).check
+    for name in ("velocity_ratio", "acceleration_ratio"):
+        assert np.array_equal(getattr(full, name), getattr(rates, name))
+    expected = np.maximum(full.velocity_ratio, full.acceleration_ratio) - 1.0
+    assert np.array_equal(rates.max_violation, expected)
+    assert rates.joint_range_violation is None and full.joint_range_violation is not None
+    assert np.any(full.max_violation > rates.max_violation)  # the range mattered somewhere

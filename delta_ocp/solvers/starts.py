@@ -63,7 +63,7 @@ END_SEGMENT_FACTOR = 1.5
 
 def _exact_scales(problem: SegmentTimeProblem, shapes: np.ndarray) -> np.ndarray:
     """Return lambda (B,) that puts the largest rate ratio of each shape at 1 (NaN: none)."""
-    check = problem.evaluate(shapes).check
+    check = problem.evaluate(shapes, joint_range=False).check  # scaling keeps the path
     per_order = (
         check.velocity_ratio,
         np.sqrt(check.acceleration_ratio),
