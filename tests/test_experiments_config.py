@@ -84,10 +84,10 @@ def test_paper_config_is_the_papers_setting():
         assert case.limits.max_velocity_rad_s == 10.0
         assert case.task.degrees == (4, 3, 3, 4)
     kinds = {solver.solver for solver in config.solvers}
-    assert kinds == {"improved_pso", "standard_pso", "ipopt"}
+    assert kinds == {"improved_pso", "standard_pso", "ipopt", "sqp"}
     for solver in config.solvers:
         assert solver.seeds == tuple(range(30))
-        if solver.solver != "ipopt":
+        if solver.solver not in ("ipopt", "sqp"):
             assert solver.options.n_particles == 20 and solver.options.n_iterations == 200
     graded = config.solver("improved_pso_graded")
     assert graded.solver == "improved_pso" and graded.options.constraint_handling == "graded"

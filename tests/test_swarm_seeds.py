@@ -109,13 +109,14 @@ def test_runner_batches_the_swarm_seeds_of_each_case_and_keeps_ipopt_runs_apart(
     batches = plan_batches(specs)
     assert [spec for batch in batches for spec in batch.specs] != []
     assert sorted(s.key for b in batches for s in b.specs) == sorted(s.key for s in specs)
-    swarms = {s.name for s in paper_config.solvers if s.solver != "ipopt"}
+    single = {"ipopt", "sqp"}  # no joint path for several seeds: one run per batch
+    swarms = {s.name for s in paper_config.solvers if s.solver not in single}
     for batch in batches:
         keys = {(spec.case, spec.solver.name) for spec in batch.specs}
         assert len(keys) == 1
         ((_, label),) = keys
         assert len(batch.specs) == (len(paper_config.solver(label).seeds) if label in swarms else 1)
-    assert len(batches) == len(paper_config.cases) * (len(swarms) + 30)
+    assert len(batches) == len(paper_config.cases) * (len(swarms) + 30 * len(single))
 
 
 def test_runner_rows_of_a_batch_equal_the_rows_of_single_runs(paper_config):
