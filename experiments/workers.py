@@ -103,9 +103,22 @@ def _context():
 def _end_workers(pool: ProcessPoolExecutor) -> None:
     # The executor has no public way to stop running tasks before Python 3.14
     # (terminate_workers); their results would be dropped anyway.
-    for process in list((getattr(pool, "_processes", None) or {}).values()):
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for process in processes:
         with contextlib.suppress(Exception):
             process.kill()
+    for process in processes:
+        with contextlib.suppress(Exception):
+            process.join(timeout=5.0)
+    # A worker killed while it wrote its result leaves half a message in the result pipe,
+    # and the pool's manager thread then waits in recv() for the rest for ever, so the
+    # shutdown that joins it never returns (seen: 1 SIGTERM in about 40 hung `delta-ocp
+    # run` under load). The parent never writes to that pipe; with every worker gone,
+    # closing its own write end ends the pipe, the read fails and the thread finishes.
+    writer = getattr(getattr(pool, "_result_queue", None), "_writer", None)
+    if writer is not None:
+        with contextlib.suppress(Exception):
+            writer.close()
 
 
 def process_pool(jobs: int, *, plotting: bool = False) -> ProcessPoolExecutor:

@@ -519,3 +519,42 @@ def test_progress_bar_shows_count_rate_and_eta_on_workers(tmp_path, monkeypatch)
     assert "runs: 100%" in final and "5/5" in final
     assert "run/s" in final or "s/run" in final  # the rate
     assert "<00:00" in final  # elapsed<remaining: the ETA
+
+
+_POOL_FOR_FORKED_WORKERS = None
+
+
+def _die_halfway_through_a_result():
+    """In a forked worker: write half of a result message, then die (as SIGKILL would)."""
+    writer = _POOL_FOR_FORKED_WORKERS._result_queue._writer
+    os.write(writer.fileno(), (1000).to_bytes(4, "big") + b"partial")  # 1,000 bytes promised
+    os.kill(os.getpid(), signal.SIGKILL)
+
+
+@pytest.mark.skipif(
+    "fork" not in __import__("multiprocessing").get_all_start_methods(),
+    reason="the worker reaches the pool's pipe through fork",
+)
+def test_ending_workers_frees_a_pool_left_with_half_a_result():
+    """A worker killed mid-write used to leave the pool's shutdown waiting for ever."""
+    import threading
+
+    global _POOL_FOR_FORKED_WORKERS
+    pool = workers.process_pool(2)
+    _POOL_FOR_FORKED_WORKERS = pool
+    try:
+        future = pool.submit(_die_halfway_through_a_result)
+        deadline = time.monotonic() + 20.0
+        while not any(not p.is_alive() for p in pool._processes.values()):
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        time.sleep(0.2)  # the manager thread is now blocked reading the rest
+        workers.end_workers(pool)
+        finished = threading.Event()
+        threading.Thread(
+            target=lambda: (pool.shutdown(wait=True), finished.set()), daemon=True
+        ).start()
+        assert finished.wait(15.0), "the pool's shutdown hung on the half-written result"
+        assert future.done()
+    finally:
+        _POOL_FOR_FORKED_WORKERS = None
