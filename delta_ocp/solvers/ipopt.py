@@ -12,9 +12,9 @@ import numpy as np
 
 from ..problem import SegmentTimeProblem
 from ..result import RawSolution, SolverStatus
-from .options import OptionsError, check_bool, check_int
+from .options import check_bool, check_int
 from .registry import SolverSpec
-from .starts import DEFAULT_SCALED_SAMPLES
+from .starts import DEFAULT_SCALED_SAMPLES, START_INTEGER_RANGES, validate_start_policy
 
 __all__ = ["SPEC", "IPOPTOptions"]
 
@@ -23,9 +23,7 @@ __all__ = ["SPEC", "IPOPTOptions"]
 #: typo cannot build an NLP that never finishes.
 INTEGER_RANGES = {
     "max_rounds": (1, 200),
-    "n_random_starts": (0, 10_000),
-    "n_scaled_samples": (0, 100_000),
-    "n_rate_shapes": (0, 100_000),
+    **START_INTEGER_RANGES,
     "n_grid_intervals": (1, 200),
     "n_slot_layers": (1, 100),
 }
@@ -70,28 +68,10 @@ class IPOPTOptions:
     def __post_init__(self) -> None:
         set_ = object.__setattr__
         for name, (low, high) in INTEGER_RANGES.items():
-            set_(self, name, check_int(name, getattr(self, name), minimum=low, maximum=high))
-        for name in ("include_upper_start", "slot_correction"):
-            set_(self, name, check_bool(name, getattr(self, name)))
-        set_(self, "starts", _check_starts(self.starts))
-        no_start = self.n_scaled_samples == self.n_rate_shapes == self.n_random_starts == 0
-        if no_start and self.starts is None and not self.include_upper_start:
-            raise OptionsError(
-                "no start: n_scaled_samples = 0, n_rate_shapes = 0, include_upper_start = "
-                "false, n_random_starts = 0 and no starts"
-            )
-
-
-def _check_starts(starts):
-    if starts is None:
-        return None
-    try:
-        rows = np.atleast_2d(np.asarray(starts, dtype=float))
-    except (TypeError, ValueError) as exc:
-        raise OptionsError(f"starts must be a list of time vectors, got {starts!r}") from exc
-    if rows.ndim != 2 or rows.size == 0 or not np.all(np.isfinite(rows) & (rows > 0.0)):
-        raise OptionsError(f"starts must be a list of finite positive time vectors, got {starts!r}")
-    return tuple(tuple(float(v) for v in row) for row in rows)
+            if name not in START_INTEGER_RANGES:
+                set_(self, name, check_int(name, getattr(self, name), minimum=low, maximum=high))
+        set_(self, "slot_correction", check_bool("slot_correction", self.slot_correction))
+        validate_start_policy(self)
 
 
 def solve(problem: SegmentTimeProblem, options: IPOPTOptions, seed: int) -> RawSolution:

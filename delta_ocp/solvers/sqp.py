@@ -16,19 +16,14 @@ import numpy as np
 from ..check.certificate import FEASIBILITY_TOLERANCE
 from ..problem import SegmentTimeProblem
 from ..result import RawSolution
-from .ipopt import _check_starts
-from .options import OptionsError, check_bool, check_int
+from .options import check_int
 from .registry import SolverSpec
-from .starts import DEFAULT_SCALED_SAMPLES
+from .starts import DEFAULT_SCALED_SAMPLES, validate_start_policy
 
 __all__ = ["SPEC", "SQPOptions"]
 
-_INTEGER_RANGES = {
-    "n_scaled_samples": (0, 100_000),
-    "n_rate_shapes": (0, 100_000),
-    "n_random_starts": (0, 10_000),
-    "max_iterations": (1, 10_000),
-}
+#: Cap on the iterations per start (the start options' caps are ``START_INTEGER_RANGES``).
+MAX_ITERATIONS_RANGE = (1, 10_000)
 
 
 @dataclass(frozen=True)
@@ -54,19 +49,10 @@ class SQPOptions:
     max_iterations: int = 200
 
     def __post_init__(self) -> None:
-        set_ = object.__setattr__
-        for name, (low, high) in _INTEGER_RANGES.items():
-            set_(self, name, check_int(name, getattr(self, name), minimum=low, maximum=high))
-        set_(
-            self, "include_upper_start", check_bool("include_upper_start", self.include_upper_start)
-        )
-        set_(self, "starts", _check_starts(self.starts))
-        no_start = self.n_scaled_samples == self.n_rate_shapes == self.n_random_starts == 0
-        if no_start and self.starts is None and not self.include_upper_start:
-            raise OptionsError(
-                "no start: n_scaled_samples = 0, n_rate_shapes = 0, include_upper_start = "
-                "false, n_random_starts = 0 and no starts"
-            )
+        low, high = MAX_ITERATIONS_RANGE
+        checked = check_int("max_iterations", self.max_iterations, minimum=low, maximum=high)
+        object.__setattr__(self, "max_iterations", checked)
+        validate_start_policy(self)
 
 
 def solve(problem: SegmentTimeProblem, options: SQPOptions, seed: int) -> RawSolution:

@@ -33,15 +33,19 @@ import numpy as np
 from ..check.scaling import SCALE_MARGIN
 from ..errors import DeltaOCPError
 from ..problem import SegmentTimeProblem
+from .options import OptionsError, check_bool, check_int
 
 __all__ = [
     "DEFAULT_SCALED_SAMPLES",
     "RATE_STREAM",
     "SAMPLE_STREAM",
+    "START_INTEGER_RANGES",
+    "check_start_vectors",
     "rate_shape_starts",
     "rate_shapes",
     "scaled_sample_starts",
     "start_rows",
+    "validate_start_policy",
 ]
 
 #: Random shapes per solve: one batched exact evaluation (about a millisecond at 4 segments).
@@ -50,6 +54,14 @@ DEFAULT_SCALED_SAMPLES = 256
 #: Seed streams of the random and the rate shapes, apart from the random starts'.
 SAMPLE_STREAM = 1
 RATE_STREAM = 2
+
+#: Caps on the start policy's integer options (the ipopt and sqp options share them), so
+#: that a typo cannot ask for millions of starts.
+START_INTEGER_RANGES = {
+    "n_random_starts": (0, 10_000),
+    "n_scaled_samples": (0, 100_000),
+    "n_rate_shapes": (0, 100_000),
+}
 
 #: Extra scale-and-clip passes after the first (a clipped time changes the shape).
 RESCALE_PASSES = 2
@@ -183,3 +195,40 @@ def start_rows(
             "n_random_starts=0, starts=None"
         )
     return np.concatenate(rows, axis=0)
+
+
+def check_start_vectors(starts):
+    """Return user-given start vectors as a tuple of tuples (None stays None); raise if bad."""
+    if starts is None:
+        return None
+    try:
+        rows = np.atleast_2d(np.asarray(starts, dtype=float))
+    except (TypeError, ValueError) as exc:
+        raise OptionsError(f"starts must be a list of time vectors, got {starts!r}") from exc
+    if rows.ndim != 2 or rows.size == 0 or not np.all(np.isfinite(rows) & (rows > 0.0)):
+        raise OptionsError(f"starts must be a list of finite positive time vectors, got {starts!r}")
+    return tuple(tuple(float(v) for v in row) for row in rows)
+
+
+def validate_start_policy(options) -> None:
+    """Validate, in place, the start-policy fields of a frozen options record.
+
+    The fields are those of :func:`start_rows`: ``starts``, ``n_scaled_samples``,
+    ``n_rate_shapes``, ``include_upper_start`` and ``n_random_starts`` (the ipopt and
+    sqp options). Raises OptionsError naming the field, or when no start is left.
+    """
+    set_ = object.__setattr__
+    for name, (low, high) in START_INTEGER_RANGES.items():
+        set_(options, name, check_int(name, getattr(options, name), minimum=low, maximum=high))
+    set_(
+        options,
+        "include_upper_start",
+        check_bool("include_upper_start", options.include_upper_start),
+    )
+    set_(options, "starts", check_start_vectors(options.starts))
+    no_start = options.n_scaled_samples == options.n_rate_shapes == options.n_random_starts == 0
+    if no_start and options.starts is None and not options.include_upper_start:
+        raise OptionsError(
+            "no start: n_scaled_samples = 0, n_rate_shapes = 0, include_upper_start = "
+            "false, n_random_starts = 0 and no starts"
+        )
