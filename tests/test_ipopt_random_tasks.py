@@ -187,17 +187,21 @@ def _miss(seed: int, effort: ReferenceEffort, active: list, long: bool = False) 
     return None
 
 
-def _run(seeds, effort: ReferenceEffort = ReferenceEffort(), long: bool = False) -> list[bool]:
-    """Assert zero misses over the tasks; return per task whether a pulled bound is active."""
+def run_tasks(seeds, miss_of, long: bool = False) -> None:
+    """Assert ``miss_of(seed)`` is None for every task, honouring the shard and log variables.
+
+    ``DELTA_OCP_TASK_SHARD=i/k`` keeps whole cycles of the families (or lengths) per
+    shard, so the shards cost alike; ``DELTA_OCP_TASK_LOG`` gets one line per task.
+    """
     shard = os.environ.get("DELTA_OCP_TASK_SHARD")
-    if shard:  # whole cycles of the families (or lengths) per shard, so the shards cost alike
+    if shard:
         index, count = (int(v) for v in shard.split("/"))
         cycle = 13 if long else len(FAMILIES)
         seeds = [s for s in seeds if (s // cycle) % count == index]
     log = os.environ.get("DELTA_OCP_TASK_LOG")  # one line per task, to follow a slow run
-    misses, active = [], []
+    misses = []
     for seed in seeds:
-        miss = _miss(seed, effort, active, long)
+        miss = miss_of(seed)
         if miss is not None:
             misses.append(miss)
         if log:
@@ -207,6 +211,12 @@ def _run(seeds, effort: ReferenceEffort = ReferenceEffort(), long: bool = False)
         with open(log, "a") as stream:
             stream.write(f"done: {len(misses)} misses in {len(seeds)} tasks\n")
     assert not misses, f"{len(misses)} misses in {len(seeds)} tasks:\n" + "\n".join(misses)
+
+
+def _run(seeds, effort: ReferenceEffort = ReferenceEffort(), long: bool = False) -> list[bool]:
+    """Assert zero misses over the tasks; return per task whether a pulled bound is active."""
+    active = []
+    run_tasks(seeds, lambda seed: _miss(seed, effort, active, long), long)
     return active
 
 

@@ -20,18 +20,15 @@ the reference, the SQP not certifying a task the reference solves.
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 import pytest
-from conftest import independent_violation
 from test_ipopt_random_tasks import (
-    ACCEPTED,
-    FAMILIES,
     RELATIVE,
     SCALED_START_ONLY,
+    _certified_independently,
     long_degrees,
     random_task,
+    run_tasks,
 )
 
 from delta_ocp.solvers.registry import solve
@@ -40,13 +37,6 @@ from delta_ocp.solvers.swarm import solve_pso
 
 #: The reference's own SQP: many more starts than the default's five.
 STRONG_SQP = {"n_random_starts": 20, "n_scaled_samples": 4096}
-
-
-def _certified_independently(problem, times) -> bool:
-    lower, upper = problem.time_bounds_s
-    times = np.asarray(times, dtype=float)
-    inside = bool(np.all(np.isfinite(times)) and np.all((times >= lower) & (times <= upper)))
-    return inside and independent_violation(problem, times) <= ACCEPTED
 
 
 def reference_total(problem, candidates, seed: int, with_ipopt: bool = False) -> float:
@@ -82,24 +72,7 @@ def _miss(seed: int, long: bool, with_ipopt: bool) -> str | None:
 
 
 def _run(seeds, long: bool = False, with_ipopt: bool = False) -> None:
-    shard = os.environ.get("DELTA_OCP_TASK_SHARD")
-    if shard:
-        index, count = (int(v) for v in shard.split("/"))
-        cycle = 13 if long else len(FAMILIES)
-        seeds = [s for s in seeds if (s // cycle) % count == index]
-    log = os.environ.get("DELTA_OCP_TASK_LOG")
-    misses = []
-    for seed in seeds:
-        miss = _miss(seed, long, with_ipopt)
-        if miss is not None:
-            misses.append(miss)
-        if log:
-            with open(log, "a") as stream:
-                stream.write(f"{seed} {'ok' if miss is None else miss}\n")
-    if log:
-        with open(log, "a") as stream:
-            stream.write(f"done: {len(misses)} misses in {len(seeds)} tasks\n")
-    assert not misses, f"{len(misses)} misses in {len(seeds)} tasks:\n" + "\n".join(misses)
+    run_tasks(seeds, lambda seed: _miss(seed, long, with_ipopt), long)
 
 
 def test_mixed_family_tasks():
