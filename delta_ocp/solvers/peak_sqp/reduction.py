@@ -30,7 +30,7 @@ violation), which spares the companion eigenvalues of most pieces.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property, lru_cache
+from functools import cached_property
 
 import numpy as np
 
@@ -91,10 +91,10 @@ class PeakModel:
         self._gather = _padding_index(structure)
         self._bernstein = bernstein_matrix(structure.max_degree)
         degree = structure.max_degree
-        self._falling = {
-            r: np.array([falling_factorial(m, r) for m in range(r, degree + 1)], float)
-            for r in self.orders
-        }
+        # m! / (m - r)! for r = 0..3 and m = 0..D (0 where m < r): q^(r) from the a_m.
+        self._falling = np.array(
+            [[falling_factorial(m, r) for m in range(degree + 1)] for r in range(4)], float
+        )
         self._knot_rows = _continuity_rows(structure)
         self.candidates = {r: _candidate_count(degree - r) for r in self.orders}
         self.layout = self._layout()
@@ -268,7 +268,7 @@ class LinearisationBatch:
         s = self.points[index, rows]
         # q^(r)(s) = sum_m m! / (m - r)! s^(m - r) a_m: the weight of each a_m per row.
         shifted = np.maximum(powers[None, :] - order[:, None], 0)
-        weights = _falling_table(degree)[order] * s[:, None] ** shifted
+        weights = model._falling[order] * s[:, None] ** shifted
         da_dt = self.coefficient_derivatives[index]  # (n_t, n, D + 1, J)
         # (rows, n_t, D + 1): the two index arrays, split by a slice, come first.
         slope = np.einsum("rm,rtm->rt", weights, da_dt[:, segment, :, joint])
@@ -282,12 +282,6 @@ class LinearisationBatch:
         ratio = self.values[index, rows] + 1.0
         gradient[np.arange(rows.size), segment] -= order * ratio / times[segment]
         return gradient
-
-
-@lru_cache(maxsize=8)
-def _falling_table(degree: int) -> np.ndarray:
-    """(4, D + 1): m! / (m - r)! for r = 0..3 (0 where m < r)."""
-    return np.array([[falling_factorial(m, r) for m in range(degree + 1)] for r in range(4)])
 
 
 class Linearisation:
@@ -352,7 +346,7 @@ def _order_block(model: PeakModel, by_poly: np.ndarray, order: int):
     For the joint range (order 0) only the pieces whose Bernstein hull comes within
     ``RANGE_KEEP`` of a limit get their roots; the others keep s = 0 throughout.
     """
-    values_poly = by_poly[..., order:] * model._falling[order]  # q^(r), powers last
+    values_poly = by_poly[..., order:] * model._falling[order, order:]  # q^(r), powers last
     slope = derivative(values_poly)
     count = model.candidates[order]
     if order == 0:

@@ -18,7 +18,7 @@ import numpy as np
 from ...check.scaling import certify_by_scaling
 from ...problem import SegmentTimeProblem
 from ..starts import start_rows
-from .local import LocalRun, run_lockstep
+from .local import run_lockstep
 from .reduction import PeakModel
 
 __all__ = ["PeakSQPResult", "solve_peak_sqp"]
@@ -82,7 +82,12 @@ def solve_peak_sqp(
     )
     model = PeakModel(problem)
     runs = run_lockstep(model, rows, tolerance=tolerance, max_iterations=max_iterations)
-    candidates = [_certified_point(problem, run, tolerance) for run in runs]
+    ends = np.array([run.times_s for run in runs])
+    end_violation = problem.evaluate(ends).check.max_violation  # the checker's, one call
+    candidates = [
+        _certified_point(problem, times, v, tolerance)
+        for times, v in zip(ends, end_violation, strict=True)
+    ]
     clipped = np.clip(rows, *problem.time_bounds_s)
     start_violation = problem.evaluate(clipped).check.max_violation
     candidates += [
@@ -93,7 +98,7 @@ def solve_peak_sqp(
     if certified:
         best = min(certified, key=lambda t: float(t.sum()))
     else:
-        best = min((run.times_s for run in runs), key=lambda t: _violation(problem, t))
+        best = ends[int(np.argmin(end_violation))]
     return PeakSQPResult(
         times_s=best,
         certified=bool(certified),
@@ -109,9 +114,9 @@ def _violation(problem: SegmentTimeProblem, times: np.ndarray) -> float:
     return float(problem.evaluate(times[None, :]).check.max_violation[0])
 
 
-def _certified_point(problem, run: LocalRun, tolerance: float) -> tuple[np.ndarray, bool]:
-    """The run's point as the checker judges it, scaled exactly if it is just outside."""
-    if _violation(problem, run.times_s) <= tolerance:
-        return run.times_s, True
-    scaled, _, certified = certify_by_scaling(problem, run.times_s, tolerance=tolerance)
+def _certified_point(problem, times, violation: float, tolerance: float):
+    """(times, certified): a run's end as the checker judged it, scaled exactly if outside."""
+    if violation <= tolerance:
+        return times, True
+    scaled, _, certified = certify_by_scaling(problem, times, tolerance=tolerance)
     return scaled, certified
