@@ -254,33 +254,47 @@ class LinearisationBatch:
         da_dt[:, 1:] -= da_drho * (rho / times[:, 1:])[:, :, None, None]
         return self.model.padded(da_dt)
 
+    @cached_property
+    def kept_gradients(self) -> list[np.ndarray]:
+        """Per vector, (len(kept), n): the kept rows' gradients, all S vectors in one call
+        (a few rejected line-search trials are computed needlessly; the calls saved on
+        arrays of a few dozen rows are worth more)."""
+        sizes = [rows.size for rows in self.kept]
+        vectors = np.repeat(np.arange(len(self.kept)), sizes)
+        gradients = self.gradients_at(vectors, np.concatenate(self.kept))
+        return np.split(gradients, np.cumsum(sizes)[:-1])
+
     def gradients_of(self, index: int, rows: np.ndarray) -> np.ndarray:
-        """d row / d t of the given rows of vector ``index``, (len(rows), n), candidates held
+        """d row / d t of the given rows of vector ``index``, (len(rows), n)."""
+        return self.gradients_at(np.full(rows.size, index), rows)
+
+    def gradients_at(self, vectors: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """d row / d t, (P, n), of row ``rows[p]`` of vector ``vectors[p]``, candidates held
         fixed (the envelope theorem)."""
         model, layout = self.model, self.model.layout
-        times = self.times_s[index]
-        n = times.size
+        n = self.times_s.shape[1]
         if rows.size == 0:
             return np.zeros((0, n))
         order, segment, joint = layout.order[rows], layout.segment[rows], layout.joint[rows]
         degree = model.structure.max_degree
         powers = np.arange(degree + 1)
-        s = self.points[index, rows]
+        s = self.points[vectors, rows]
         # q^(r)(s) = sum_m m! / (m - r)! s^(m - r) a_m: the weight of each a_m per row.
         shifted = np.maximum(powers[None, :] - order[:, None], 0)
         weights = model._falling[order] * s[:, None] ** shifted
-        da_dt = self.coefficient_derivatives[index]  # (n_t, n, D + 1, J)
-        # (rows, n_t, D + 1): the two index arrays, split by a slice, come first.
-        slope = np.einsum("rm,rtm->rt", weights, da_dt[:, segment, :, joint])
+        # (P, n_t, D + 1): the index arrays, split by slices, come first.
+        da_dt = self.coefficient_derivatives[vectors, :, segment, :, joint]
+        slope = np.einsum("rm,rtm->rt", weights, da_dt)
         # Range rows: +-slope / width. Rate rows: sign(q^(r)) slope / (t_k^r L) minus the
         # derivative of the 1 / t_k^r factor of the row's own segment (zero for r = 0).
         lower, upper = model.joint_limits_rad
         angle = order == 0
-        scale = np.where(angle, upper - lower, times[segment] ** order * layout.limit[rows])
-        sign = np.where(angle, layout.side[rows], np.sign(self.signed[index, rows]))
+        own = self.times_s[vectors, segment]
+        scale = np.where(angle, upper - lower, own**order * layout.limit[rows])
+        sign = np.where(angle, layout.side[rows], np.sign(self.signed[vectors, rows]))
         gradient = (sign / scale)[:, None] * slope
-        ratio = self.values[index, rows] + 1.0
-        gradient[np.arange(rows.size), segment] -= order * ratio / times[segment]
+        ratio = self.values[vectors, rows] + 1.0
+        gradient[np.arange(rows.size), segment] -= order * ratio / own
         return gradient
 
 
@@ -304,14 +318,18 @@ class Linearisation:
         self.kept = batch.kept[index]
         self.max_violation = float(batch.max_violation[index])
 
-    @cached_property
+    @property
     def kept_gradients(self) -> np.ndarray:
         """(len(kept), n): the gradients of the kept rows."""
-        return self._batch.gradients_of(self._index, self.kept)
+        return self._batch.kept_gradients[self._index]
 
     def gradients_of(self, rows: np.ndarray) -> np.ndarray:
-        """(len(rows), n): the gradients of any rows."""
-        return self._batch.gradients_of(self._index, np.asarray(rows, dtype=int))
+        """(len(rows), n): the gradients of any rows, the kept ones from ``kept_gradients``."""
+        rows = np.asarray(rows, dtype=int)
+        where = np.minimum(np.searchsorted(self.kept, rows), max(self.kept.size - 1, 0))
+        if self.kept.size and np.array_equal(self.kept[where], rows):
+            return self.kept_gradients[where]
+        return self._batch.gradients_of(self._index, rows)
 
     def block_rows(self, order: int) -> np.ndarray:
         """The indices of derivative ``order``'s rows (0: the joint range, both sides)."""
