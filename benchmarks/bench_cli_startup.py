@@ -3,7 +3,8 @@
 Each command runs ``--repeats`` times in a fresh interpreter, interleaved so all see the
 same load; min and median wall time:
 
-- ``python -c pass`` and ``python -c "import numpy"``: the floor (the IK is NumPy);
+- ``python -c pass``: the floor (``ik`` solves its one point in plain floats);
+- ``python -c "import numpy"``: what ``ik`` cost above the floor while it used NumPy;
 - ``delta-ocp ik 0 0 750`` as it is (only [robot] read, lazy imports);
 - the same answer the way ``ik`` used to get it: the whole config parsed (every case's
   problem built, every solver module imported) and the runner imported.

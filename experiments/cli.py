@@ -17,21 +17,20 @@ Exit codes of ``run`` (one line on stderr for each but 0):
 Workers never outlive the command, even when it is killed (SIGKILL).
 
 Only what a command needs is imported, when it runs: ``ik`` reads the config's
-[robot] table and imports NumPy and the kinematics, not the solvers, the runner,
-pandas or matplotlib (``benchmarks/bench_cli_startup.py`` measures it).
+[robot] table and solves its one point in plain floats, without NumPy, the solvers,
+the runner, pandas or matplotlib (``benchmarks/bench_cli_startup.py`` measures it).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 from typing import TYPE_CHECKING
 
-import numpy as np
-
 from delta_ocp.errors import DeltaOCPError
-from delta_ocp.robot.kinematics import inverse_kinematics
+from delta_ocp.robot.point_kinematics import point_inverse_kinematics
 
 # `ik` reads [robot] only: the field validators and the robot table, not the case records
 # of .config; the runner, the solvers, pandas and matplotlib are imported by the commands
@@ -237,6 +236,8 @@ def _command_run(args, argv) -> int:
 
 
 def _summary_text(summary) -> str:
+    import numpy as np  # deferred: `ik` must not import NumPy
+
     columns = [
         ("case", "case", "{}"),
         ("solver", "solver", "{}"),
@@ -266,10 +267,10 @@ def _summary_text(summary) -> str:
 
 def _command_ik(args) -> int:
     text, _ = config_source(args.config)
-    point = np.array([args.x, args.y, args.z])
     # DeltaOCPError (its message names the point) is bad input, like a ConfigError.
-    angles = inverse_kinematics(point, parse_robot(text).geometry())
-    degrees = np.degrees(angles)
+    # One point in plain floats: NumPy's import alone would triple the command's time.
+    angles = point_inverse_kinematics((args.x, args.y, args.z), parse_robot(text).geometry())
+    degrees = [math.degrees(angle) for angle in angles]
     print(
         f"point ({args.x:g}, {args.y:g}, {args.z:g}) mm -> joint angles (deg): "
         + " ".join(f"{a:.4f}" for a in degrees)
@@ -301,6 +302,8 @@ def _checked_times(problem, case, given) -> tuple:
 
 
 def _check_text(case, problem, times) -> str:
+    import numpy as np  # deferred: `ik` must not import NumPy
+
     from delta_ocp.check.certificate import FEASIBILITY_TOLERANCE
 
     evaluation = problem.evaluate(times[None])
@@ -350,6 +353,8 @@ def _check_text(case, problem, times) -> str:
 
 
 def _joint_range_line(problem, certificate) -> str:
+    import numpy as np  # deferred: `ik` must not import NumPy
+
     low, high = np.degrees(certificate.min_angle_rad), np.degrees(certificate.max_angle_rad)
     range_low, range_high = np.degrees(problem.geometry.joint_limits_rad)
     inside = certificate.joint_range_violation <= 0.0

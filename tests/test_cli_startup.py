@@ -5,8 +5,9 @@ from __future__ import annotations
 import subprocess
 import sys
 
-# logging: ik logs nothing, and the libraries' NullHandlers come with their first logger.
-HEAVY = ("pandas", "matplotlib", "casadi", "scipy", "tqdm", "pso", "logging")
+# numpy: ik solves one point in plain floats. logging: ik logs nothing, and the
+# libraries' NullHandlers come with their first logger.
+HEAVY = ("numpy", "pandas", "matplotlib", "casadi", "scipy", "tqdm", "pso", "logging")
 HEAVY_OWN = ("experiments.runner", "experiments.tables", "delta_ocp.problem", "delta_ocp.solvers")
 
 PROBE = f"""
@@ -21,7 +22,7 @@ print(code, loaded, "experiments.config" in sys.modules)
 """
 
 
-def test_ik_imports_neither_solvers_nor_runner_nor_plotting():
+def test_ik_imports_neither_numpy_nor_solvers_nor_runner_nor_plotting():
     out = subprocess.run(
         [sys.executable, "-c", PROBE], capture_output=True, text=True, check=True, timeout=60
     ).stdout.splitlines()

@@ -12,6 +12,19 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import DeltaOCPError, JointLimitError, SingularityError, UnreachablePointError
+from .arm_equation import (
+    DEGENERATE_TOLERANCE,
+    PAPER_ASSEMBLY,
+    PAPER_BRANCH,
+    arm_frame_coefficients,
+    beyond_reach_message,
+    check_assembly,
+    check_branch,
+    joint_limit_message,
+    reach_mm,
+    unreachable_arm_message,
+    wrong_assembly_message,
+)
 from .geometry import PAPER_GEOMETRY, DeltaGeometry
 
 __all__ = [
@@ -23,40 +36,8 @@ __all__ = [
     "joint_limit_violations",
 ]
 
-#: Sign of the square root in the half-angle solution. +1 is the "elbow out"
-#: assembly and is the one that reproduces the paper's Table 2.
-PAPER_BRANCH = +1
-
-#: Assembly mode: +1 puts the effector on the +z side of the plane through the three
-#: shifted elbows (away from the base), the mode the paper's robot works in; -1 is its
-#: mirror image in that plane. A robot cannot change mode without crossing a parallel
-#: singularity, and IK cannot tell the two apart (both give the same joint angles), so
-#: FK and IK both take it and IK rejects a point that only the other mode reaches.
-PAPER_ASSEMBLY = +1
-
-#: Relative tolerance (of the robot's size) under which FK's sphere centres count as
-#: coincident or collinear, and a point as lying in the elbows' plane (either mode).
-_DEGENERATE_TOLERANCE = 1e-9
-
 #: Jacobians whose condition number exceeds this are reported as singular.
 SINGULAR_CONDITION_NUMBER = 1e8
-
-
-def arm_frame_coefficients(x, y, z, geometry: DeltaGeometry, arm_angle_rad: float, cos, sin):
-    """Return (a, b, c) of ``a cos(theta) + b sin(theta) = c`` for one arm.
-
-    Written against ``cos``/``sin`` callables so that NumPy and CasADi share it.
-    """
-    c_phi, s_phi = cos(arm_angle_rad), sin(arm_angle_rad)
-    x_arm = x * c_phi + y * s_phi
-    y_arm = -x * s_phi + y * c_phi
-    # Horizontal distance from the wrist to the shoulder axis, in the arm plane.
-    offset = geometry.base_radius_mm - geometry.effector_radius_mm - x_arm
-    l1, l2 = geometry.upper_arm_mm, geometry.lower_arm_mm
-    a = 2.0 * offset * l1
-    b = -2.0 * z * l1
-    c = l2**2 - y_arm**2 - offset**2 - l1**2 - z**2
-    return a, b, c
 
 
 def _as_triples(name: str, value) -> tuple[np.ndarray, bool]:
@@ -103,9 +84,8 @@ def inverse_kinematics(
         When an arm has no real root, or the point lies only in the other assembly
         mode, naming the point (and the arm).
     """
-    if branch not in (1, -1):
-        raise DeltaOCPError(f"branch must be +1 or -1, got {branch!r}")
-    _check_assembly(assembly)
+    check_branch(branch)
+    check_assembly(assembly)
     points, single = _as_triples("points_mm", points_mm)
     _raise_beyond_reach(points, geometry)
     x, y, z = points.T
@@ -117,13 +97,8 @@ def inverse_kinematics(
         unreachable = ~(discriminant >= 0.0)
         if np.any(unreachable):
             bad = int(np.argmax(unreachable))
-            # c > 0 means the rod is longer than any elbow-wrist distance: too close.
-            where = "too close to" if c[bad] > 0.0 else "too far from"
-            raise UnreachablePointError(
-                f"point {points[bad].tolist()} mm is unreachable by arm {arm + 1}: it is "
-                f"{where} the shoulder for the {geometry.upper_arm_mm:g} mm upper and "
-                f"{geometry.lower_arm_mm:g} mm lower arm"
-            )
+            message = unreachable_arm_message(points[bad].tolist(), arm, c[bad], geometry)
+            raise UnreachablePointError(message)
         angles[:, arm] = half_angle_root(a, b, c, np.sqrt(discriminant), branch)
     if assembly is not None:
         _raise_on_assembly(points, angles, geometry, assembly)
@@ -132,45 +107,23 @@ def inverse_kinematics(
     return angles[0] if single else angles
 
 
-def reach_mm(geometry: DeltaGeometry) -> float:
-    """Return an upper bound of |p| over every reachable point: R + L1 + L2 + r."""
-    return (
-        geometry.base_radius_mm
-        + geometry.upper_arm_mm
-        + geometry.lower_arm_mm
-        + geometry.effector_radius_mm
-    )
-
-
 def _raise_beyond_reach(points: np.ndarray, geometry: DeltaGeometry) -> None:
     # Checked before any product: squares of coordinates near 1e154 overflow to inf and
     # the discriminant becomes inf - inf = NaN. max |coordinate| cannot overflow.
     beyond = np.max(np.abs(points), axis=1) > reach_mm(geometry)
     if np.any(beyond):
         bad = int(np.argmax(beyond))
-        raise UnreachablePointError(
-            f"point {points[bad].tolist()} mm is unreachable: it is farther than "
-            f"{reach_mm(geometry):g} mm (R + L1 + L2 + r) from the base centre"
-        )
-
-
-def _check_assembly(assembly) -> None:
-    if assembly not in (1, -1, None):
-        raise DeltaOCPError(f"assembly must be +1, -1 or None, got {assembly!r}")
+        raise UnreachablePointError(beyond_reach_message(points[bad].tolist(), geometry))
 
 
 def _raise_on_assembly(points, angles, geometry: DeltaGeometry, assembly: int) -> None:
     # A point in the elbows' plane (or with degenerate elbows) is in both modes.
     centres, normal, _ = _elbow_plane(angles, geometry)
     side = np.einsum("ij,ij->i", points - centres[:, 0], normal)
-    wrong = assembly * side < -_DEGENERATE_TOLERANCE * reach_mm(geometry)
+    wrong = assembly * side < -DEGENERATE_TOLERANCE * reach_mm(geometry)
     if np.any(wrong):
         bad = int(np.argmax(wrong))
-        other = "base side" if assembly > 0 else "far side"
-        raise UnreachablePointError(
-            f"point {points[bad].tolist()} mm is unreachable in assembly mode {assembly:+d}: "
-            f"it lies on the {other} of the elbows' plane (only the mirror assembly reaches it)"
-        )
+        raise UnreachablePointError(wrong_assembly_message(points[bad].tolist(), assembly))
 
 
 def half_angle_root(a, b, c, sqrt_disc, branch: int):
@@ -198,11 +151,8 @@ def _raise_on_limits(angles: np.ndarray, geometry: DeltaGeometry) -> None:
     outside = joint_limit_violations(angles, geometry)
     if np.any(outside):
         point, joint = np.argwhere(outside)[0]
-        low, high = np.degrees(geometry.joint_limits_rad)
-        raise JointLimitError(
-            f"joint {joint + 1} angle {np.degrees(angles[point, joint]):.4f} deg at point "
-            f"index {point} is outside the joint range [{low:g}, {high:g}] deg"
-        )
+        angle = float(angles[point, joint])
+        raise JointLimitError(joint_limit_message(int(joint), angle, int(point), geometry))
 
 
 def elbow_centres_mm(angles_rad: np.ndarray, geometry: DeltaGeometry) -> np.ndarray:
@@ -227,7 +177,7 @@ def _elbow_plane(angles: np.ndarray, geometry: DeltaGeometry):
     centres = elbow_centres_mm(angles, geometry)
     normal = np.cross(centres[:, 1] - centres[:, 0], centres[:, 2] - centres[:, 0])
     length = np.linalg.norm(normal, axis=1)
-    degenerate = length <= _DEGENERATE_TOLERANCE * reach_mm(geometry) ** 2
+    degenerate = length <= DEGENERATE_TOLERANCE * reach_mm(geometry) ** 2
     normal = normal / np.where(degenerate, np.inf, length)[:, None]
     # Orient towards +z; a vertical plane (z component 0) cannot occur inside the joint
     # range of a validated geometry (the elbows' projections are never collinear).

@@ -5,8 +5,8 @@ from __future__ import annotations
 import casadi as ca
 
 from ..errors import DeltaOCPError
+from .arm_equation import PAPER_ASSEMBLY, PAPER_BRANCH, arm_frame_coefficients
 from .geometry import PAPER_GEOMETRY, DeltaGeometry
-from .kinematics import PAPER_ASSEMBLY, PAPER_BRANCH, arm_frame_coefficients
 
 __all__ = ["build_fk_function", "build_ik_function"]
 
