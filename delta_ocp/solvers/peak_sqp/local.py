@@ -24,6 +24,7 @@ the model's own rows; the caller certifies it with the exact checker.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -146,7 +147,7 @@ def run_lockstep(
 
 def _at_optimum(run: _Run) -> bool:
     """The QP's step is below the tolerance at a feasible point: a KKT point to first order."""
-    small = np.max(np.abs(run.direction)) <= STEP_TOLERANCE * np.max(run.point.times_s)
+    small = np.abs(run.direction).max() <= STEP_TOLERANCE * run.point.times_s.max()
     return bool(small and run.point.max_violation <= FEASIBILITY_TARGET)
 
 
@@ -187,8 +188,8 @@ def _lockstep_line_search(model: PeakModel, runs: list[_Run]) -> list[tuple[_Run
                 accepted.append((run, trial))
             else:
                 run.alpha *= 0.5
-                step = run.alpha * np.max(np.abs(run.direction))
-                if step > SMALLEST_STEP * np.max(run.point.times_s):
+                step = run.alpha * np.abs(run.direction).max()
+                if step > SMALLEST_STEP * run.point.times_s.max():
                     still.append(run)
                 else:
                     run.reason = "line search"
@@ -205,10 +206,10 @@ def _predicted_decrease(run: _Run) -> float:
 
 def _accept(run: _Run, trial: Linearisation) -> None:
     run.best.offer(trial)
-    moved = np.max(np.abs(trial.times_s - run.point.times_s))
+    moved = np.abs(trial.times_s - run.point.times_s).max()
     run.hessian = _bfgs_update(run.hessian, run.point, trial, run.multipliers)
     run.point = trial
-    small_step = moved <= STEP_TOLERANCE * np.max(trial.times_s)
+    small_step = moved <= STEP_TOLERANCE * trial.times_s.max()
     if small_step and trial.max_violation <= FEASIBILITY_TARGET:
         run.reason = "converged"
 
@@ -232,13 +233,20 @@ def _plain_or_elastic_step(point: Linearisation, hessian, lower, upper, radius):
     values = point.values[rows]
     step_low = np.maximum(lower - times, -radius)
     step_high = np.minimum(upper - times, radius)
-    identity = np.eye(n)
-    matrix = np.vstack([gradients, identity, -identity])
+    matrix = np.concatenate([gradients, _box_rows(n)])
     bounds = np.concatenate([-values, step_high, -step_low])
     solution = solve_dense_qp(hessian, np.ones(n), matrix, bounds)
     if solution is not None:
         return solution.x, solution.multipliers[: rows.size]
     return _elastic_step(point, hessian, gradients, values, step_low, step_high)
+
+
+@lru_cache(maxsize=64)
+def _box_rows(n: int) -> np.ndarray:
+    """[I; -I] (2n, n): the step's bounds as QP rows."""
+    rows = np.vstack([np.eye(n), -np.eye(n)])
+    rows.setflags(write=False)
+    return rows
 
 
 def _elastic_step(point, hessian, gradients, values, step_low, step_high):

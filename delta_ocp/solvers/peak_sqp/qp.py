@@ -17,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import lapack
 from scipy.optimize import nnls
 
 __all__ = ["QPSolution", "solve_dense_qp"]
@@ -54,18 +55,31 @@ def solve_dense_qp(hessian, gradient, matrix, upper) -> QPSolution | None:
     matrix = np.asarray(matrix, dtype=float)
     upper = np.asarray(upper, dtype=float)
     n = gradient.size
-    # n is a handful: one small inverse of the Cholesky factor beats triangular solves.
-    chol_inverse = np.linalg.inv(np.linalg.cholesky(hessian))  # L^-1
+    chol_inverse = _cholesky_factor_inverse(hessian)  # L^-1
     unconstrained = -(chol_inverse.T @ (chol_inverse @ gradient))  # -H^-1 c
-    rows = -(chol_inverse @ matrix.T)  # E' (n, m)
-    bound = matrix @ unconstrained - upper  # f
-    stacked = np.vstack([rows, bound[None, :]])  # M (n + 1, m)
+    stacked = np.empty((n + 1, matrix.shape[0]))  # M = [E'; f'], (n + 1, m)
+    np.matmul(chol_inverse, matrix.T, out=stacked[:n])
+    np.negative(stacked[:n], out=stacked[:n])
+    np.matmul(matrix, unconstrained, out=stacked[n])
+    stacked[n] -= upper
     target = np.zeros(n + 1)
     target[-1] = 1.0
     weights, _ = nnls(stacked, target, maxiter=max(50, 10 * stacked.shape[1]))
     residual = stacked @ weights - target
-    if np.linalg.norm(residual) <= INFEASIBLE_RESIDUAL or residual[-1] >= 0.0:
+    if residual @ residual <= INFEASIBLE_RESIDUAL**2 or residual[-1] >= 0.0:
         return None
     y = -residual[:n] / residual[-1]
     x = chol_inverse.T @ y + unconstrained
     return QPSolution(x, -weights / residual[-1])
+
+
+def _cholesky_factor_inverse(hessian: np.ndarray) -> np.ndarray:
+    """L^-1 of H = L L' by LAPACK's potrf and trtri: n is a handful, so one small
+    triangular inverse beats triangular solves, and the bare LAPACK calls cost a fifth
+    of ``np.linalg``'s (which inverts L as a general matrix)."""
+    factor, info = lapack.dpotrf(hessian, lower=1, clean=1)
+    if info == 0:
+        factor, info = lapack.dtrtri(factor, lower=1)
+    if info != 0:
+        raise np.linalg.LinAlgError("the QP's Hessian is not positive definite")
+    return factor

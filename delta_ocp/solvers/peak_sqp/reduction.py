@@ -17,9 +17,10 @@ A(rho) a = b with rho_i = t_i / t_{i+1} (:mod:`delta_ocp.trajectory.spline_syste
     da / drho_i = -A^-1 (A1_i + 2 rho_i A2_i) a,
 
 where A1_i, A2_i touch only the two continuity rows of knot i: two columns of the
-inverse already at hand per knot, and the chain rule to t. Gradients are computed
-only for the rows that enter a QP. Rows far from their limit (``keep``) are left out
-of the linearisation, never out of ``max_violation`` when it is positive.
+inverse per knot (solved for with the coefficients), and the chain rule to t.
+Gradients are computed only for the rows that enter a QP. Rows far from their limit
+(``keep``) are left out of the linearisation, never out of ``max_violation`` when it
+is positive.
 
 Only polynomials that can come near a limit need their roots: a piece whose
 Bernstein hull stays ``RANGE_KEEP`` inside the joint range gets its angle rows at
@@ -30,14 +31,14 @@ violation), which spares the companion eigenvalues of most pieces.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 
 from ...check.joint_range import bernstein_matrix
 from ...errors import DeltaOCPError
 from ...problem import SegmentTimeProblem
-from ...trajectory.polynomial import critical_points, derivative, falling_factorial
+from ...trajectory.polynomial import critical_points, derivative, falling_factorial, horner
 from ...trajectory.spline_system import spline_structure
 
 __all__ = ["DEFAULT_KEEP", "RANGE_KEEP", "Linearisation", "LinearisationBatch", "PeakModel"]
@@ -95,35 +96,37 @@ class PeakModel:
         self._falling = np.array(
             [[falling_factorial(m, r) for m in range(degree + 1)] for r in range(4)], float
         )
-        self._knot_rows = _continuity_rows(structure)
+        self._knot_rows = _continuity_rows(structure.degrees)
+        # [b | e_i for the two continuity rows of each knot]: A^-1 of these is all we need.
+        units = np.zeros((structure.n_unknowns, self._knot_rows[0].size))
+        units[self._knot_rows[0].ravel(), np.arange(units.shape[1])] = 1.0
+        self._rhs_and_units = np.concatenate([self.rhs, units], axis=1)
         self.candidates = {r: _candidate_count(degree - r) for r in self.orders}
         self.layout = self._layout()
 
     def _layout(self) -> _Layout:
         n, joints = self.n_segments, self.n_joints
-        columns = {name: [] for name in ("order", "segment", "joint", "side", "keep", "group")}
+        names = ("order", "segment", "joint", "side", "keep", "group", "group_size")
+        columns = {name: [] for name in names}
         offset = 0
         for order in self.orders:
             count = self.candidates[order]
             for side in (1, -1) if order == 0 else (1,):
-                segment, joint, _ = np.meshgrid(
-                    np.arange(n), np.arange(joints), np.arange(count), indexing="ij"
-                )
-                size = segment.size
+                size = n * joints * count  # segment-major, then joint, then candidate
                 columns["order"].append(np.full(size, order))
-                columns["segment"].append(segment.ravel())
-                columns["joint"].append(joint.ravel())
+                columns["segment"].append(np.repeat(np.arange(n), joints * count))
+                columns["joint"].append(np.tile(np.repeat(np.arange(joints), count), n))
                 columns["side"].append(np.full(size, side))
                 columns["keep"].append(np.full(size, RANGE_KEEP if order == 0 else self.keep))
                 columns["group"].append(offset + count * (np.arange(size) // count))
+                columns["group_size"].append(np.full(size, count))
                 offset += size
         arrays = {name: np.concatenate(parts) for name, parts in columns.items()}
-        group_size = np.array([self.candidates[r] for r in arrays["order"]])
         limit = np.ones(arrays["order"].size)
         for order in self.orders[1:]:
             rows = arrays["order"] == order
             limit[rows] = self.limits[order][arrays["joint"][rows]]
-        return _Layout(**arrays, group_size=group_size, limit=limit)
+        return _Layout(**arrays, limit=limit)
 
     def linearise(self, segment_times_s) -> Linearisation:
         """Return the rows at one time vector (n,); gradients are computed on request."""
@@ -132,9 +135,12 @@ class PeakModel:
     def linearise_batch(self, segment_times_s) -> LinearisationBatch:
         """Return the rows at S time vectors (S, n) at once (the lockstep of the starts)."""
         times = np.asarray(segment_times_s, dtype=float)
-        # One inverse per vector serves its coefficients and their n derivatives.
-        inverse = np.linalg.inv(self.structure.matrix(times))
-        return LinearisationBatch(self, times, inverse, inverse @ self.rhs)
+        # One solve per vector gives its coefficients and the columns of A^-1 that their
+        # n derivatives need (cheaper than the whole inverse at every size).
+        right = np.broadcast_to(self._rhs_and_units, (len(times), *self._rhs_and_units.shape))
+        solution = np.linalg.solve(self.structure.matrix(times), right)
+        joints = self.n_joints
+        return LinearisationBatch(self, times, solution[..., joints:], solution[..., :joints])
 
     def padded(self, flat: np.ndarray) -> np.ndarray:
         """(..., N, J) stacked coefficients -> (..., n, D + 1, J), zero-padded."""
@@ -150,8 +156,10 @@ def _padding_index(structure) -> np.ndarray:
     return index
 
 
-def _continuity_rows(structure):
+@lru_cache(maxsize=32)
+def _continuity_rows(degrees: tuple[int, ...]):
     """(rows (n - 1, 2), A1 rows, A2 rows (n - 1, 2, N)): the rows knot i's ratio touches."""
+    structure = spline_structure(degrees)
     count = structure.n_segments - 1
     rows = np.zeros((count, 2), dtype=int)
     for i in range(count):
@@ -160,9 +168,13 @@ def _continuity_rows(structure):
             raise AssertionError(f"knot {i} touches rows {touched.tolist()}, expected 2")
         rows[i] = touched
     index = np.arange(count)[:, None]
-    return rows, structure.a1[index, rows], structure.a2[index, rows]
+    arrays = (rows, structure.a1[index, rows], structure.a2[index, rows])
+    for array in arrays:  # shared by every model of these degrees
+        array.setflags(write=False)
+    return arrays
 
 
+@lru_cache(maxsize=16)
 def _candidate_count(degree: int) -> int:
     """K: the candidates critical_points gives for a polynomial of this degree's derivative."""
     probe = np.ones((1, degree + 1))
@@ -184,10 +196,10 @@ class LinearisationBatch:
     kept : list of S index arrays, the rows that enter the QP
     """
 
-    def __init__(self, model: PeakModel, times, inverse, flat) -> None:
+    def __init__(self, model: PeakModel, times, knot_columns, flat) -> None:
         self.model = model
         self.times_s = times
-        self._inverse = inverse
+        self._knot_columns = knot_columns  # (S, N, 2 (n - 1)): A^-1 e_i, knot rows i
         self._flat = flat  # (S, N, J)
         coefficients = model.padded(flat)  # (S, n, D + 1, J)
         by_poly = coefficients.transpose(0, 1, 3, 2)  # (S, n, J, D + 1), powers last
@@ -201,8 +213,7 @@ class LinearisationBatch:
         self.signed = np.concatenate(signed, axis=1)
         self.values = self._row_values()
         self.max_violation = self.values.max(axis=1)
-        above = (self.values > model.layout.keep) & ~self._repeated()
-        self.kept = [np.flatnonzero(row) for row in above]
+        self.kept = self._kept_rows()
 
     def _row_values(self) -> np.ndarray:
         layout = self.model.layout
@@ -215,20 +226,22 @@ class LinearisationBatch:
         rate = np.abs(self.signed) / scale - 1.0
         return np.where(layout.order == 0, angle, rate)
 
-    def _repeated(self) -> np.ndarray:
-        """(S, K): rows whose candidate repeats an earlier one of its polynomial (the same
-        row twice, e.g. a root clipped onto an end point): one copy is enough for the QP."""
+    def _kept_rows(self) -> list[np.ndarray]:
+        """Per vector, the rows above their keep threshold, less repeats: a row whose
+        candidate repeats another of its polynomial (the same row twice, e.g. a root
+        clipped onto an end point) enters the QP once. A repeat has its twin's value, so
+        only the rows above the threshold need comparing."""
         layout = self.model.layout
-        # Sort each row's candidate within its group; a candidate equal to the previous one
-        # of the same group is a repeat.
-        key = self.points + 4.0 * layout.group  # groups apart, s in [0, 1]
-        order = np.argsort(key, axis=1, kind="stable")
-        ordered = np.take_along_axis(key, order, axis=1)
-        repeat_sorted = np.zeros_like(ordered, dtype=bool)
-        repeat_sorted[:, 1:] = np.diff(ordered, axis=1) <= 1e-12
-        repeated = np.empty_like(repeat_sorted)
-        np.put_along_axis(repeated, order, repeat_sorted, axis=1)
-        return repeated
+        vector, row = np.nonzero(self.values > layout.keep)
+        s, group = self.points[vector, row], layout.group[row]
+        order = np.lexsort((s, group, vector))  # by vector, polynomial, then s
+        vector, row, s, group = vector[order], row[order], s[order], group[order]
+        repeat = np.zeros(row.size, dtype=bool)
+        repeat[1:] = (vector[1:] == vector[:-1]) & (group[1:] == group[:-1])
+        repeat[1:] &= np.diff(s) <= 1e-12
+        vector, row = vector[~repeat], row[~repeat]
+        kept = np.split(row, np.searchsorted(vector, np.arange(1, len(self.times_s))))
+        return [np.sort(rows) for rows in kept]
 
     def point(self, index: int) -> Linearisation:
         """The rows of time vector ``index`` alone."""
@@ -236,17 +249,17 @@ class LinearisationBatch:
 
     @cached_property
     def coefficient_derivatives(self) -> np.ndarray:
-        """da / dt, shape (S, n_t, n, D + 1, J), from the inverses of A already at hand."""
+        """da / dt, shape (S, n_t, n, D + 1, J), from the columns of A^-1 at hand."""
         times = self.times_s
         batch, n = times.shape
         size, joints = self._flat.shape[1:]
         if n == 1:
             return np.zeros((batch, 1, n, self.model.structure.max_degree + 1, joints))
-        rows, first, second = self.model._knot_rows
+        _, first, second = self.model._knot_rows
         rho = times[:, :-1] / times[:, 1:]  # (S, n - 1)
         # (A1_i + 2 rho_i A2_i) a on knot i's two rows: (S, n - 1, 2, J)
         touched = (first + 2.0 * rho[:, :, None, None] * second) @ self._flat[:, None]
-        columns = self._inverse[:, :, rows]  # (S, N, n - 1, 2): A^-1's columns there
+        columns = self._knot_columns.reshape(batch, size, n - 1, 2)  # A^-1's columns there
         da_drho = -np.einsum("bnir,birj->binj", columns, touched)  # (S, n - 1, N, J)
         # rho_i = t_i / t_{i+1}: d rho_i / d t_i = 1 / t_{i+1}, d / d t_{i+1} = -rho_i / t_{i+1}
         da_dt = np.zeros((batch, n, size, joints))
@@ -379,6 +392,4 @@ def _order_block(model: PeakModel, by_poly: np.ndarray, order: int):
     else:
         with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
             points = critical_points(slope)  # (S, n, J, K)
-    powers = points[..., None] ** np.arange(values_poly.shape[-1])
-    values = np.einsum("bnjkm,bnjm->bnjk", powers, values_poly)
-    return points, values
+    return points, horner(values_poly, points)
