@@ -9,7 +9,7 @@ import numpy as np
 from .check.certificate import Certificate, certify
 from .check.joint_range import joint_range_violation
 from .check.limits import KinematicLimits, LimitCheck, check_limits
-from .check.peaks import SplinePeaks, exact_peaks
+from .check.peaks import ORDERS, SplinePeaks, exact_peaks
 from .errors import DeltaOCPError
 from .robot.geometry import PAPER_GEOMETRY, DeltaGeometry
 from .robot.kinematics import inverse_kinematics
@@ -175,7 +175,9 @@ class SegmentTimeProblem:
             self.knots_rad, segment_times_s, self.degrees, None if free is None else free[0]
         )
 
-    def evaluate(self, segment_times_s, *, joint_range: bool = True) -> SwarmEvaluation:
+    def evaluate(
+        self, segment_times_s, *, joint_range: bool = True, unlimited_peaks: bool = True
+    ) -> SwarmEvaluation:
         """Return total time and exact feasibility for a batch (B, n) of time vectors.
 
         ``check.max_violation`` covers the rate limits and the joint range over the
@@ -184,11 +186,14 @@ class SegmentTimeProblem:
         ``joint_range=False`` leaves the range out (``max_violation`` is then the rates'
         alone, the peaks and ratios unchanged): for callers that only need the rate
         ratios, such as the exact time scaling, which cannot change the path.
+        ``unlimited_peaks=False`` leaves the peaks of derivatives without a limit NaN
+        (the check is the same bit for bit): for loops that read only the check.
         """
         times = validate_segment_times(segment_times_s, self.n_segments)
         free = self.free_coefficients(times)
         coefficients = self.family.coefficients(times, self._prepared_knots, free)
-        peaks = exact_peaks(coefficients, times)
+        orders = ORDERS if unlimited_peaks else self.limits.active_orders
+        peaks = exact_peaks(coefficients, times, orders)
         range_violation = (
             joint_range_violation(coefficients, self.geometry.joint_limits_rad)
             if joint_range

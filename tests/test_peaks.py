@@ -160,3 +160,19 @@ def test_joint_that_does_not_move_has_zero_peaks():
 )
 def test_polynomial_abs_max_hand_cases(coeffs, expected):
     assert polynomial_abs_max(np.array(coeffs)) == pytest.approx(expected, rel=1e-12, abs=1e-15)
+
+
+@pytest.mark.parametrize("degrees", SEQUENCES, ids=seq_id)
+@pytest.mark.parametrize("orders", [(1,), (2,), (3,), (1, 2), (1, 3), (2, 3)])
+def test_a_subset_of_orders_gives_those_peaks_bit_for_bit_and_nan_elsewhere(degrees, orders):
+    rng = np.random.default_rng(len(degrees))
+    knots = np.radians(rng.uniform(-30.0, 60.0, size=(len(degrees) + 1, 3)))
+    times = rng.uniform(0.02, 0.3, size=(50, len(degrees)))
+    coefficients = solve_coefficients(times, knots, degrees)
+    every = exact_peaks(coefficients, times)
+    some = exact_peaks(coefficients, times, orders)
+    for order in (1, 2, 3):
+        if order in orders:
+            assert np.array_equal(some.by_order(order), every.by_order(order))
+        else:
+            assert np.all(np.isnan(some.by_order(order)))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -144,3 +145,23 @@ def test_evaluate_without_the_joint_range_keeps_the_rates():
     assert np.array_equal(rates.max_violation, expected)
     assert rates.joint_range_violation is None and full.joint_range_violation is not None
     assert np.any(full.max_violation > rates.max_violation)  # the range mattered somewhere
+
+
+def test_evaluate_without_unlimited_peaks_gives_the_same_check():
+    # Velocity limited only, then velocity and acceleration: the check is bit for bit the
+    # same, the peaks without a limit are NaN and the limited ones unchanged.
+    rng = np.random.default_rng(11)
+    times = rng.uniform(0.01, 0.1, size=(300, 4))
+    for acceleration in (None, 400.0):
+        problem = paper_problem(max_acceleration_rad_s2=acceleration, time_bounds_s=(0.01, 0.1))
+        limits = problem.limits
+        full = problem.evaluate(times)
+        lean = problem.evaluate(times, unlimited_peaks=False)
+        for field in dataclasses.fields(full.check):
+            a, b = getattr(full.check, field.name), getattr(lean.check, field.name)
+            assert np.array_equal(a, b, equal_nan=True), field.name
+        for order in (1, 2, 3):
+            if order in limits.active_orders:
+                assert np.array_equal(lean.peaks.by_order(order), full.peaks.by_order(order))
+            else:
+                assert np.all(np.isnan(lean.peaks.by_order(order)))

@@ -56,7 +56,7 @@ class SplinePeaks:
         return SplinePeaks(self.velocity_rad_s[0], self.acceleration_rad_s2[0], self.jerk_rad_s3[0])
 
 
-def exact_peaks(coefficients: np.ndarray, segment_times_s) -> SplinePeaks:
+def exact_peaks(coefficients: np.ndarray, segment_times_s, orders=ORDERS) -> SplinePeaks:
     """Return exact per-segment, per-joint maxima of |q'|, |q''|, |q'''| (rad/s^r).
 
     Parameters
@@ -64,6 +64,9 @@ def exact_peaks(coefficients: np.ndarray, segment_times_s) -> SplinePeaks:
     coefficients : ndarray, shape (B, n, D + 1, J)
         Normalised coefficients from :func:`~delta_ocp.spline_system.solve_coefficients`.
     segment_times_s : array_like, shape (B, n)
+    orders : subset of (1, 2, 3)
+        The derivatives to compute; the others are NaN. A swarm's loop needs only the
+        limited ones, and their peaks are the same bit for bit.
 
     Returns
     -------
@@ -82,15 +85,22 @@ def exact_peaks(coefficients: np.ndarray, segment_times_s) -> SplinePeaks:
     for first in range(0, flat.shape[1], _BLOCK_COLUMNS):
         block = slice(first, first + _BLOCK_COLUMNS)
         np.matmul(plan.matrix, flat[:, block], out=rows[:, block])
-    ends = np.abs(rows[: 2 * len(ORDERS)])
-    peaks = np.maximum(ends[: len(ORDERS)], ends[len(ORDERS) :])  # (3, B n J)
+    count = len(ORDERS)
+    if tuple(orders) == ORDERS:  # all at once: fewer, larger operations
+        ends = np.abs(rows[: 2 * count])
+        peaks = np.maximum(ends[:count], ends[count:])  # (3, B n J)
+    else:
+        peaks = np.full((count, rows.shape[1]), np.nan)
+        for index, order in enumerate(ORDERS):
+            if order in orders:
+                np.maximum(np.abs(rows[index]), np.abs(rows[count + index]), out=peaks[index])
     with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
         for index, order in enumerate(ORDERS):
-            interior = _interior_peak(plan, rows, order)
+            interior = _interior_peak(plan, rows, order) if order in orders else None
             if interior is not None:
                 np.maximum(peaks[index], interior, out=peaks[index])
     scale = times[None, :, :, None] ** plan.orders  # (3, B, n, 1): t^r
-    peaks = peaks.reshape(len(ORDERS), batch, n, joints) / scale
+    peaks = peaks.reshape(count, batch, n, joints) / scale
     return SplinePeaks(peaks[0], peaks[1], peaks[2])
 
 

@@ -75,7 +75,8 @@ END_SEGMENT_FACTOR = 1.5
 
 def _exact_scales(problem: SegmentTimeProblem, shapes: np.ndarray) -> np.ndarray:
     """Return lambda (B,) that puts the largest rate ratio of each shape at 1 (NaN: none)."""
-    check = problem.evaluate(shapes, joint_range=False).check  # scaling keeps the path
+    # Scaling keeps the path (no joint range); the check alone (no unlimited peaks).
+    check = problem.evaluate(shapes, joint_range=False, unlimited_peaks=False).check
     per_order = (
         check.velocity_ratio,
         np.sqrt(check.acceleration_ratio),
@@ -92,7 +93,7 @@ def _cheapest_scaled(problem: SegmentTimeProblem, shapes: np.ndarray, tolerance:
     scaled = np.clip(shapes * _exact_scales(problem, shapes)[:, None], lower, upper)
     for _ in range(RESCALE_PASSES):
         scaled = np.clip(scaled * _exact_scales(problem, scaled)[:, None], lower, upper)
-    violation = problem.evaluate(scaled).check.max_violation
+    violation = problem.evaluate(scaled, unlimited_peaks=False).check.max_violation
     totals = np.where(violation <= tolerance, scaled.sum(axis=1), np.inf)
     best = int(np.argmin(totals))
     return scaled[best : best + 1] if np.isfinite(totals[best]) else np.zeros((0, shapes.shape[1]))

@@ -48,7 +48,7 @@ def swarm_objective(problem: SegmentTimeProblem):
     """
 
     def objective(times_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        evaluation = problem.evaluate(times_s)
+        evaluation = problem.evaluate(times_s, unlimited_peaks=False)  # the check alone
         return evaluation.total_time_s, np.maximum(evaluation.check.max_violation, 0.0)
 
     return objective

@@ -83,13 +83,14 @@ def solve_peak_sqp(
     model = PeakModel(problem)
     runs = run_lockstep(model, rows, tolerance=tolerance, max_iterations=max_iterations)
     ends = np.array([run.times_s for run in runs])
-    end_violation = problem.evaluate(ends).check.max_violation  # the checker's, one call
+    # The checker's, for all runs in one call.
+    end_violation = problem.evaluate(ends, unlimited_peaks=False).check.max_violation
     candidates = [
         _certified_point(problem, times, v, tolerance)
         for times, v in zip(ends, end_violation, strict=True)
     ]
     clipped = np.clip(rows, *problem.time_bounds_s)
-    start_violation = problem.evaluate(clipped).check.max_violation
+    start_violation = problem.evaluate(clipped, unlimited_peaks=False).check.max_violation
     candidates += [
         (times, True) for times, v in zip(clipped, start_violation, strict=True) if v <= tolerance
     ]
