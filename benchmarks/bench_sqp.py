@@ -1,7 +1,7 @@
 """The peak SQP against IPOPT, side by side, by number of segments.
 
 Run: python benchmarks/bench_sqp.py [--repeats 5] [--segments 4 6 8 12 16] [--tasks 2]
-                                    [--cold]
+                                    [--cold] [--instructions]
 
 Both solvers run their default policy from the same five starts (the cheapest of 256
 exactly scaled shapes, the upper bounds, three seeded random points) to a point the
@@ -12,11 +12,19 @@ and is printed apart); the lines give both medians and minima, the ratio of the
 medians, both certified totals and their relative difference, and the SQP's iterations
 per start. The summary takes the median per segment count. ``--cold`` also times a
 first solve in a fresh process for each (imports and IPOPT's build included).
+
+``--instructions`` (needs valgrind) counts the SQP's instructions per warm solve under
+callgrind, for every problem: a process making one warm-up solve and then three more,
+less one making the warm-up only, over three. Counts do not depend on the machine's
+load, so two versions of the code compare by them on a busy machine (run the script in
+each checkout); they are not times (the instructions per second of a workload vary).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import shutil
 import subprocess
 import sys
 import time
@@ -24,6 +32,7 @@ import warnings
 
 import numpy as np
 from _timing import machine
+from bench_cli_startup import instructions
 from bench_ipopt import PAPER_CASES, random_task
 
 from delta_ocp.problem import paper_problem
@@ -39,6 +48,43 @@ from delta_ocp.solvers.registry import solve
 result = solve(paper_problem(time_bounds_s=(0.01, 0.1)), {solver!r}, seed=0)
 print(time.perf_counter() - start, result.fun)
 """
+
+
+#: The problems of the instruction counts, built in the counted process as in main().
+COUNT_SCRIPT = """
+import sys, warnings
+warnings.simplefilter("ignore", RuntimeWarning)
+sys.path.insert(0, {bench!r})
+from bench_ipopt import PAPER_CASES, random_task
+from delta_ocp.problem import paper_problem
+from delta_ocp.solvers.registry import solve
+spec = {spec!r}
+problem = paper_problem(**PAPER_CASES[spec]) if isinstance(spec, str) else random_task(*spec)
+for _ in range(1 + {solves}):
+    solve(problem, "sqp", seed=0)
+"""
+COUNTED_SOLVES = 3
+
+
+def _solve_instructions(spec) -> float:
+    """Instructions of one warm SQP solve of problem ``spec`` (a paper case or (n, seed))."""
+    bench = os.path.dirname(os.path.abspath(__file__))
+    counts = [
+        instructions([sys.executable, "-c", COUNT_SCRIPT.format(bench=bench, spec=spec, solves=k)])
+        for k in (0, COUNTED_SOLVES)
+    ]
+    return (counts[1] - counts[0]) / COUNTED_SOLVES
+
+
+def print_instruction_counts(specs) -> None:
+    print("\nSQP instructions per warm solve (callgrind):")
+    by_segments = {}
+    for label, spec, n in specs:
+        count = _solve_instructions(spec)
+        by_segments.setdefault(n, []).append(count)
+        print(f"  {label:30s} n={n:2d}  {count / 1e6:8.1f} M")
+    for n, counts in sorted(by_segments.items()):
+        print(f"  {n:2d} segments: median {np.median(counts) / 1e6:.1f} M")
 
 
 def measure(label: str, problem, repeats: int) -> dict:
@@ -85,6 +131,9 @@ def main() -> None:
     parser.add_argument("--segments", type=int, nargs="+", default=[4, 6, 8, 12, 16])
     parser.add_argument("--tasks", type=int, default=2, help="random tasks per segment count")
     parser.add_argument("--cold", action="store_true", help="also time a fresh process")
+    parser.add_argument(
+        "--instructions", action="store_true", help="also count the SQP under callgrind"
+    )
     args = parser.parse_args()
     warnings.simplefilter("ignore", RuntimeWarning)
     print(machine())
@@ -108,6 +157,14 @@ def main() -> None:
         print("\nfirst solve in a fresh process (paper, t >= 0.01 s; imports and builds included):")
         for solver in SOLVERS:
             print(f"  {solver}: {cold_first_solve(solver) * 1e3:.0f} ms")
+    if args.instructions:
+        if shutil.which("valgrind") is None:
+            print("--instructions: valgrind not found (apt-get install valgrind)")
+            return
+        specs = [(name, name, 4) for name in PAPER_CASES]
+        tasks = [(n, seed) for n in args.segments for seed in range(args.tasks)]
+        specs += [(f"random task {seed}", (n, seed), n) for n, seed in tasks]
+        print_instruction_counts(specs)
 
 
 if __name__ == "__main__":
