@@ -263,3 +263,42 @@ def test_infeasible_box_ends_not_certified_at_its_least_violating_point():
     # (the upper-bound start), here better (the shape matters, not only the speed).
     assert result.max_violation <= upper
     assert np.all(result.x <= 0.03 + 1e-15)
+
+
+@pytest.mark.parametrize("index", range(7))
+def test_kept_rows_are_the_rows_above_their_threshold_each_candidate_once(index):
+    # Brute force over pairs: a row above its keep threshold is kept unless an earlier
+    # row of its polynomial (same group) at the same candidate (|s - s'| <= 1e-12) is,
+    # and no two kept rows of a polynomial share a candidate; batches of several
+    # vectors keep what each vector alone keeps.
+    problem = _problems()[index]
+    model = PeakModel(problem)
+    layout = model.layout
+    rng = np.random.default_rng(100 + index)
+    times = _random_times(problem, rng, 6)
+    batch = model.linearise_batch(times)
+    for vector in range(len(times)):
+        alone = model.linearise(times[vector])
+        kept = batch.kept[vector]
+        assert np.array_equal(kept, alone.kept)
+        assert np.all(np.diff(kept) > 0)
+        above = np.flatnonzero(batch.values[vector] > layout.keep)
+        points = batch.points[vector]
+        expected = []
+        for row in above:
+            twins = [
+                other
+                for other in expected
+                if layout.group[other] == layout.group[row]
+                and abs(points[other] - points[row]) <= 1e-12
+            ]
+            if not twins:
+                expected.append(row)
+        # The same set, up to which copy of a twin pair is kept (equal rows either way).
+        assert len(kept) == len(expected)
+        for row in kept:
+            assert batch.values[vector, row] > layout.keep[row]
+        for a in range(len(kept)):
+            for b in range(a + 1, len(kept)):
+                same = layout.group[kept[a]] == layout.group[kept[b]]
+                assert not (same and abs(points[kept[a]] - points[kept[b]]) <= 1e-12)
