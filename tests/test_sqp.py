@@ -302,3 +302,21 @@ def test_kept_rows_are_the_rows_above_their_threshold_each_candidate_once(index)
             for b in range(a + 1, len(kept)):
                 same = layout.group[kept[a]] == layout.group[kept[b]]
                 assert not (same and abs(points[kept[a]] - points[kept[b]]) <= 1e-12)
+
+
+@pytest.mark.parametrize("index", range(7))
+def test_a_batchs_kept_gradients_are_each_vectors_own(index):
+    # The batch computes every vector's kept rows' gradients in one call; each must be
+    # what that vector's own linearisation gives row by row.
+    problem = _problems()[index]
+    model = PeakModel(problem)
+    times = _random_times(problem, np.random.default_rng(200 + index), 5)
+    batch = model.linearise_batch(times)
+    for vector in range(len(times)):
+        alone = model.linearise_batch(times[vector][None])
+        rows = alone.kept[0]
+        one_by_one = np.array([alone.gradients_of(0, rows[[i]])[0] for i in range(rows.size)])
+        np.testing.assert_allclose(
+            batch.point(vector).kept_gradients, one_by_one.reshape(rows.size, problem.n_segments),
+            rtol=1e-12, atol=1e-12 * np.max(np.abs(one_by_one), initial=1.0),
+        )  # fmt: skip
