@@ -32,6 +32,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
+from itertools import pairwise
 
 import numpy as np
 
@@ -240,8 +241,8 @@ class LinearisationBatch:
         repeat[1:] = (vector[1:] == vector[:-1]) & (group[1:] == group[:-1])
         repeat[1:] &= np.diff(s) <= 1e-12
         vector, row = vector[~repeat], row[~repeat]
-        kept = np.split(row, np.searchsorted(vector, np.arange(1, len(self.times_s))))
-        return [np.sort(rows) for rows in kept]
+        bounds = np.searchsorted(vector, np.arange(len(self.times_s) + 1)).tolist()
+        return [np.sort(row[a:b]) for a, b in pairwise(bounds)]
 
     def point(self, index: int) -> Linearisation:
         """The rows of time vector ``index`` alone."""
@@ -277,7 +278,8 @@ class LinearisationBatch:
         sizes = [rows.size for rows in self.kept]
         vectors = np.repeat(np.arange(len(self.kept)), sizes)
         gradients = self.gradients_at(vectors, np.concatenate(self.kept))
-        return np.split(gradients, np.cumsum(sizes)[:-1])
+        bounds = np.cumsum([0, *sizes]).tolist()  # slices: np.split costs more than the rest
+        return [gradients[a:b] for a, b in pairwise(bounds)]
 
     def gradients_of(self, index: int, rows: np.ndarray) -> np.ndarray:
         """d row / d t of the given rows of vector ``index``, (len(rows), n)."""
