@@ -23,7 +23,9 @@ __all__ = [
     "check_assembly",
     "check_branch",
     "joint_limit_message",
+    "not_finite_message",
     "reach_mm",
+    "shape_message",
     "unreachable_arm_message",
     "wrong_assembly_message",
 ]
@@ -79,6 +81,14 @@ def reach_mm(geometry: DeltaGeometry) -> float:
         + geometry.lower_arm_mm
         + geometry.effector_radius_mm
     )
+
+
+def shape_message(name: str, shape: tuple) -> str:
+    return f"{name} must have shape (3,) or (N, 3), got {shape}"
+
+
+def not_finite_message(name: str, index: int, values: list[float]) -> str:
+    return f"{name}[{index}] is not finite: {values}"
 
 
 def beyond_reach_message(point: list[float], geometry: DeltaGeometry) -> str:

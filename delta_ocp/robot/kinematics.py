@@ -21,7 +21,9 @@ from .arm_equation import (
     check_assembly,
     check_branch,
     joint_limit_message,
+    not_finite_message,
     reach_mm,
+    shape_message,
     unreachable_arm_message,
     wrong_assembly_message,
 )
@@ -46,10 +48,10 @@ def _as_triples(name: str, value) -> tuple[np.ndarray, bool]:
     single = array.ndim == 1
     array = np.atleast_2d(array)
     if array.ndim != 2 or array.shape[1] != 3:
-        raise DeltaOCPError(f"{name} must have shape (3,) or (N, 3), got {np.shape(value)}")
+        raise DeltaOCPError(shape_message(name, np.shape(value)))
     if not np.all(np.isfinite(array)):
         bad = np.argwhere(~np.isfinite(array))[0][0]
-        raise DeltaOCPError(f"{name}[{bad}] is not finite: {array[bad].tolist()}")
+        raise DeltaOCPError(not_finite_message(name, int(bad), array[bad].tolist()))
     return array, single
 
 

@@ -21,7 +21,9 @@ from .arm_equation import (
     check_assembly,
     check_branch,
     joint_limit_message,
+    not_finite_message,
     reach_mm,
+    shape_message,
     unreachable_arm_message,
     wrong_assembly_message,
 )
@@ -71,9 +73,9 @@ def _as_point(value) -> list[float]:
     except (TypeError, ValueError) as exc:
         raise DeltaOCPError(f"points_mm must be 3 numbers, got {value!r}") from exc
     if len(point) != 3:
-        raise DeltaOCPError(f"points_mm must have shape (3,) or (N, 3), got ({len(point)},)")
+        raise DeltaOCPError(shape_message("points_mm", (len(point),)))
     if not all(math.isfinite(v) for v in point):
-        raise DeltaOCPError(f"points_mm[0] is not finite: {point}")
+        raise DeltaOCPError(not_finite_message("points_mm", 0, point))
     return point
 
 
