@@ -236,8 +236,6 @@ def _command_run(args, argv) -> int:
 
 
 def _summary_text(summary) -> str:
-    import numpy as np  # deferred: `ik` must not import NumPy
-
     columns = [
         ("case", "case", "{}"),
         ("solver", "solver", "{}"),
@@ -254,7 +252,7 @@ def _summary_text(summary) -> str:
         cells = []
         for _, key, fmt in columns:
             value = row[key]
-            if isinstance(value, float) and np.isnan(value):
+            if isinstance(value, float) and math.isnan(value):
                 cells.append("–")
             else:
                 cells.append(fmt.format(int(value) if fmt == "{:d}" else value))
