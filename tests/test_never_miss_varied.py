@@ -1,0 +1,315 @@
+"""Never miss on varied tasks: random robots, families, limit sets and active bounds.
+
+The other never-miss runs (``test_ipopt_random_tasks``, ``test_sqp_random_tasks``)
+keep the paper's robot and velocity (+ acceleration) limits. Here every task draws:
+
+- a **robot**: base and effector radii, arm lengths, joint range and, in a third of
+  the tasks, arm azimuths off the symmetric 0/120/240 deg (``random_geometry``);
+- a **square family** of 1 to 16 segments: all cubics but for +2 degrees on one
+  segment (a quintic) or +1 on two (two quartics), anywhere up to 4 segments (3-5-3,
+  3-4-4, 5-3-3-3, ...) and at the ends beyond (the paper's 4-3-...-3-4)
+  (``random_degrees``);
+- a **limit set**: velocity, with acceleration and/or jerk limits or neither;
+- **key points** from a random walk of the joint angles inside the robot's range
+  (each joint moves up to 35 % of the range per segment; in a third of the tasks the
+  walk may come within 3 % of the range's ends);
+- in a third of the tasks, the **joint range pulled in**: each end that the loose
+  optimum's motion overshoots past every key point moves into that overshoot, so the
+  range binds at the new optimum (or the task becomes infeasible);
+- **time bounds** pulled onto the optimum of a loose box, as in the other runs (the
+  upper bound cut below the largest optimal time, the lower one raised above the
+  smallest, both, or neither).
+
+A cut can leave a task infeasible; such a task counts as a miss only if the reference
+certifies a point and a solver does not. ``test_varied_tasks`` and the slow run also
+assert that every kind of constraint (joint range, each rate, each pulled time bound)
+binds at the optimum of some of their tasks.
+
+Both certified solvers, ``sqp`` and ``ipopt`` at their defaults, are judged against
+one reference: the best total, each point checked by ``independent_violation``
+(``conftest``: none of the package's spline, peak or range code), over both answers,
+the improved PSO and the SQP from the PSO's answer, the upper bounds, 20 random starts
+and the cheapest of 4,096 scaled shapes (another seed). A miss is a certified answer
+that fails the independent check, a total more than ``RELATIVE`` above the reference,
+or no certificate on a task the reference solves.
+
+``pytest -m slow -k varied_tasks_1000`` runs 1,000 tasks (seeds 30000-30999);
+``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
+``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from conftest import _extremes, reference_local_coefficients
+from test_ipopt_random_tasks import RELATIVE, _certified_independently, run_tasks
+from test_sqp_random_tasks import STRONG_SQP
+
+from delta_ocp import DeltaGeometry, KinematicLimits, forward_kinematics
+from delta_ocp.errors import DeltaOCPError
+from delta_ocp.problem import SegmentTimeProblem
+from delta_ocp.solvers.registry import solve
+from delta_ocp.solvers.swarm import solve_pso
+
+LOOSE_BOUNDS_S = (0.01, 0.8)
+MAX_SEGMENTS = 16
+#: Paths up to this many segments get their extra degrees anywhere (``random_degrees``).
+FREE_PLACEMENT = 4
+#: Tasks of the default run (seeds 30000-30011): every family shape, limit set and robot
+#: kind occurs in them (``test_the_default_tasks_vary``).
+DEFAULT_TASKS = 12
+DEFAULT_SEEDS = range(30_000, 30_000 + DEFAULT_TASKS)
+#: Share of the range kept free at each end for the key points, and in the tasks that
+#: crowd the range's ends.
+ANGLE_MARGIN, EDGE_MARGIN = 0.1, 0.03
+#: Largest move of a joint from one key point to the next, as a share of its range.
+STEP = 0.35
+
+
+def random_geometry(rng) -> DeltaGeometry:
+    """A Delta robot of random size and joint range; a third with uneven arm azimuths."""
+    while True:
+        upper_arm = rng.uniform(150.0, 450.0)
+        lower = math.radians(rng.uniform(-70.0, -20.0))
+        upper = math.radians(rng.uniform(60.0, 110.0))
+        azimuths = np.radians([0.0, 120.0, 240.0])
+        if rng.random() < 1.0 / 3.0:
+            azimuths = azimuths + np.radians(rng.uniform(-20.0, 20.0, size=3))
+        try:
+            return DeltaGeometry(
+                base_radius_mm=rng.uniform(60.0, 250.0),
+                effector_radius_mm=rng.uniform(15.0, 80.0),
+                upper_arm_mm=upper_arm,
+                lower_arm_mm=upper_arm * rng.uniform(1.4, 3.0),
+                arm_angles_rad=tuple(float(a) for a in azimuths),
+                joint_limits_rad=(lower, upper),
+            )
+        except DeltaOCPError:  # cannot close, or elbows on the axis: draw again
+            continue
+
+
+def random_degrees(rng) -> tuple[int, ...]:
+    """A square family of 1 to 16 segments: cubics, plus 2 degrees on one or two of them.
+
+    Up to ``FREE_PLACEMENT`` segments the extra degrees go anywhere (3-5-3, 4-4, 3-3-4-4,
+    ...). Longer paths get them at the ends (4-3-...-3-4): elsewhere the cubics between
+    them and an end are fixed one after another from that end, a recursion whose error
+    grows with every segment (a 3-3-5-3-... path of 14 segments swings through thousands
+    of joint ranges at uniform times).
+    """
+    n_segments = int(rng.integers(1, MAX_SEGMENTS + 1))
+    degrees = np.full(n_segments, 3)
+    if n_segments > FREE_PLACEMENT:
+        degrees[[0, -1]] = 4
+    elif n_segments == 1 or rng.random() < 0.3:
+        degrees[rng.integers(n_segments)] += 2
+    else:
+        degrees[rng.choice(n_segments, size=2, replace=False)] += 1
+    return tuple(int(d) for d in degrees)
+
+
+def random_limits(rng, scale: float) -> KinematicLimits:
+    """Velocity limits, and acceleration and jerk limits in 1/2 and 1/3 of the tasks.
+
+    ``scale`` (the robot's arm length over the paper's) slows a big robot down, so that
+    the loose box holds a feasible motion.
+    """
+    velocity = rng.uniform(3.0, 15.0, size=3) / scale
+    acceleration = rng.uniform(100.0, 800.0, size=3) / scale if rng.random() < 0.5 else None
+    jerk = rng.uniform(1e3, 3e4, size=3) / scale if rng.random() < 1.0 / 3.0 else None
+    return KinematicLimits(velocity, acceleration, jerk)
+
+
+def _key_angles(rng, geometry, n_points: int) -> np.ndarray:
+    """Joint angles (n_points, 3) of a pick-and-place-like path: a random walk that moves
+    each joint by up to ``STEP`` of the range per segment, inside the range's margins
+    (crowding its ends in a third of the tasks, so that the joint range binds)."""
+    low, high = geometry.joint_limits_rad
+    margin = (EDGE_MARGIN if rng.random() < 1.0 / 3.0 else ANGLE_MARGIN) * (high - low)
+    low, high = low + margin, high - margin
+    steps = rng.uniform(-STEP, STEP, size=(n_points - 1, 3)) * (high - low)
+    angles = [rng.uniform(low, high, size=3)]
+    for step in steps:
+        angles.append(np.clip(angles[-1] + step, low, high))
+    return np.array(angles)
+
+
+def _draw_loose(rng) -> SegmentTimeProblem:
+    """A random reachable task on the loose box whose slowest motion is feasible.
+
+    The family is drawn once, so that long paths (rejected more often) keep their share.
+    """
+    degrees = random_degrees(rng)
+    while True:
+        geometry = random_geometry(rng)
+        angles = _key_angles(rng, geometry, len(degrees) + 1)
+        limits = random_limits(rng, geometry.upper_arm_mm / 300.0)
+        try:
+            points = forward_kinematics(angles, geometry)
+            problem = SegmentTimeProblem(
+                points, limits, time_bounds_s=LOOSE_BOUNDS_S, degrees=degrees, geometry=geometry
+            )
+        except DeltaOCPError:  # unreachable, or IK lands outside the range: draw again
+            continue
+        slowest = np.full(problem.n_segments, LOOSE_BOUNDS_S[1])
+        if problem.evaluate(slowest[None]).check.max_violation[0] <= 0.0:
+            return problem
+
+
+def _angle_extremes(problem: SegmentTimeProblem, times_s) -> tuple[float, float]:
+    """(lowest, highest) joint angle of the motion, by the independent spline of conftest."""
+    pieces = reference_local_coefficients(problem.knots_rad, times_s, problem.degrees)
+    extremes = [
+        _extremes(poly[:, joint], duration)
+        for duration, poly in zip(times_s, pieces, strict=True)
+        for joint in range(poly.shape[1])
+    ]
+    return min(low for low, _ in extremes), max(high for _, high in extremes)
+
+
+def _pull_range(rng, problem: SegmentTimeProblem, times_s) -> SegmentTimeProblem:
+    """The task with its joint range cut into the motion's overshoot beyond the key points.
+
+    Each end of the range that the optimal motion overshoots past every key point moves
+    to a random place between the outermost key point and the overshoot's peak, so that
+    the range binds at the new optimum (or the task becomes infeasible).
+    """
+    lowest, highest = _angle_extremes(problem, times_s)
+    knots = problem.knots_rad
+    lower, upper = problem.geometry.joint_limits_rad
+    if highest > knots.max():
+        upper = knots.max() + (highest - knots.max()) * rng.uniform(0.2, 0.95)
+    if lowest < knots.min():
+        lower = knots.min() - (knots.min() - lowest) * rng.uniform(0.2, 0.95)
+    geometry = replace(problem.geometry, joint_limits_rad=(float(lower), float(upper)))
+    return replace(problem, geometry=geometry)
+
+
+def _loose_optimum(rng, seed: int) -> tuple[SegmentTimeProblem, np.ndarray]:
+    """A loose task that the SQP certifies, its range pulled in a third of the tasks."""
+    while True:
+        loose = _draw_loose(rng)
+        first = solve(loose, "sqp", seed=seed)
+        if not first.success:
+            continue
+        if rng.random() >= 1.0 / 3.0:
+            return loose, first.x
+        pulled = _pull_range(rng, loose, first.x)
+        again = solve(pulled, "sqp", seed=seed)
+        if again.success:
+            return pulled, again.x
+
+
+def varied_task(seed: int) -> SegmentTimeProblem:
+    """Task ``seed``: a loose random task with its time bounds pulled onto the optimum."""
+    rng = np.random.default_rng([20_261_215, seed])
+    loose, times = _loose_optimum(rng, seed)
+    lower, upper = LOOSE_BOUNDS_S
+    mode = rng.integers(4)  # 0: upper bound cut, 1: lower bound raised, 2: both, 3: neither
+    if mode in (0, 2):
+        upper = max(float(np.max(times)) * (1.0 - rng.uniform(0.002, 0.08)), 1.5 * lower)
+    if mode in (1, 2):
+        lower = min(float(np.min(times)) * (1.0 + rng.uniform(0.01, 0.4)), 0.9 * upper)
+    return replace(loose, time_bounds_s=(lower, upper))
+
+
+def reference_total(problem: SegmentTimeProblem, candidates, seed: int) -> float:
+    """Best independently checked total over the candidates and the stronger search."""
+    swarm = solve_pso(problem, variant="improved", seed=seed)
+    pso_start = [swarm.x] if np.all(np.isfinite(swarm.x)) else []
+    options = {**STRONG_SQP, "starts": tuple(map(tuple, pso_start)) or None}
+    strong = solve(problem, "sqp", seed=seed + 100_000, options=options)
+    points = [*candidates, *pso_start, strong.x]
+    totals = [float(np.sum(x)) for x in points if _certified_independently(problem, x)]
+    return min(totals, default=np.inf)
+
+
+#: What binds at the SQP's certified answer, per task run (``binding``).
+BINDING: dict[int, frozenset] = {}
+#: A ratio within this of its limit (or a time of its bound) counts as binding.
+BINDS = 1e-7
+
+
+def binding(problem: SegmentTimeProblem, times_s) -> frozenset:
+    """What is active at a certified point: "range", "v", "a", "j", "lower", "upper"."""
+    check = problem.evaluate(np.asarray(times_s, dtype=float)[None]).check
+    active = set()
+    if check.joint_range_violation is not None and check.joint_range_violation[0] >= -BINDS:
+        active.add("range")
+    ratios = {"v": check.velocity_ratio, "a": check.acceleration_ratio, "j": check.jerk_ratio}
+    active |= {name for name, ratio in ratios.items() if ratio[0] >= 1.0 - BINDS}
+    lower, upper = problem.time_bounds_s
+    if lower > LOOSE_BOUNDS_S[0] and np.any(np.isclose(times_s, lower, rtol=BINDS, atol=0.0)):
+        active.add("lower")
+    if upper < LOOSE_BOUNDS_S[1] and np.any(np.isclose(times_s, upper, rtol=BINDS, atol=0.0)):
+        active.add("upper")
+    return frozenset(active)
+
+
+def _miss(seed: int) -> str | None:
+    """What went wrong on task ``seed`` for either solver, or None."""
+    problem = varied_task(seed)
+    results = {name: solve(problem, name, seed=seed) for name in ("sqp", "ipopt")}
+    if results["sqp"].success:
+        BINDING[seed] = binding(problem, results["sqp"].x)
+    misses = []
+    for name, result in results.items():
+        if result.success and not _certified_independently(problem, result.x):
+            misses.append(f"{name}: certified x={result.x} fails the independent check")
+    candidates = [r.x for r in results.values() if r.success]
+    reference = reference_total(problem, candidates, seed)
+    for name, result in results.items():
+        if not np.isfinite(reference):
+            break
+        if not result.success:
+            misses.append(f"{name}: {result.status.value} but reference {reference!r}")
+        elif result.fun > reference * (1.0 + RELATIVE):
+            misses.append(f"{name}: {result.fun!r} above reference {reference!r}")
+    if not misses:
+        return None
+    family = "-".join(map(str, problem.degrees))
+    return f"task {seed} ({family}, orders {problem.limits.active_orders}): " + "; ".join(misses)
+
+
+def _coverage(seeds) -> dict[str, int]:
+    """How many of the tasks run had each kind of constraint binding at the optimum."""
+    kinds = ("range", "v", "a", "j", "lower", "upper")
+    return {kind: sum(kind in BINDING.get(seed, ()) for seed in seeds) for kind in kinds}
+
+
+def test_the_default_tasks_vary():
+    """The default run's tasks cover what the module says it varies (not a toy sample)."""
+    tasks = [varied_task(seed) for seed in DEFAULT_SEEDS]
+    paper_spacing = np.radians([0.0, 120.0, 240.0])
+    assert len({t.geometry for t in tasks}) == DEFAULT_TASKS
+    assert any(not np.allclose(t.geometry.arm_angles_rad, paper_spacing) for t in tasks)
+    assert len({t.n_segments for t in tasks}) >= 6
+    assert {5, 4} <= {max(t.degrees) for t in tasks}
+    assert any(t.degrees[0] != t.degrees[-1] for t in tasks)  # placements other than 4-..-4
+    assert len({t.limits.active_orders for t in tasks}) >= 3
+    assert any(t.time_bounds_s[1] < LOOSE_BOUNDS_S[1] for t in tasks)
+    assert any(t.time_bounds_s[0] > LOOSE_BOUNDS_S[0] for t in tasks)
+
+
+def test_varied_tasks():
+    run_tasks(DEFAULT_SEEDS, _miss)
+    coverage = _coverage(DEFAULT_SEEDS)
+    # Velocity binds everywhere; the other kinds each bind somewhere in these tasks.
+    assert all(coverage[kind] >= 1 for kind in ("range", "a", "j", "lower", "upper")), coverage
+
+
+@pytest.mark.slow
+def test_varied_tasks_1000():
+    seeds = range(30_000, 31_000)
+    run_tasks(seeds, _miss)
+    coverage = _coverage(seeds)
+    log = os.environ.get("DELTA_OCP_TASK_LOG")
+    if log:
+        with open(log, "a") as stream:
+            stream.write(f"binding at the SQP's answer, tasks per kind: {coverage}\n")
+    assert all(coverage[kind] >= 10 for kind in coverage), coverage
