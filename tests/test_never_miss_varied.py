@@ -57,13 +57,19 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from conftest import _extremes, reference_local_coefficients
-from test_ipopt_random_tasks import RELATIVE, _certified_independently, run_tasks
+from test_ipopt_random_tasks import (
+    RELATIVE,
+    SCALED_START_ONLY,
+    _certified_independently,
+    run_tasks,
+)
 from test_sqp_random_tasks import STRONG_SQP
 
 from delta_ocp import DeltaGeometry, KinematicLimits, forward_kinematics
 from delta_ocp.errors import DeltaOCPError
 from delta_ocp.problem import SegmentTimeProblem
 from delta_ocp.solvers.registry import solve
+from delta_ocp.solvers.segment_nlp.solve import solve_ipopt
 from delta_ocp.solvers.swarm import solve_pso
 
 LOOSE_BOUNDS_S = (0.01, 0.8)
@@ -201,16 +207,20 @@ def _pull_range(rng, problem: SegmentTimeProblem, times_s) -> SegmentTimeProblem
 
 
 def _loose_optimum(rng, seed: int) -> tuple[SegmentTimeProblem, np.ndarray]:
-    """A loose task that the SQP certifies, its range pulled in a third of the tasks."""
+    """A loose task and its optimum, its range pulled in a third of the tasks.
+
+    The loose solves are IPOPT's scaled start alone (``SCALED_START_ONLY``), not either
+    solver under test at its default, so that the tasks do not move with their code.
+    """
     while True:
         loose = _draw_loose(rng)
-        first = solve(loose, "sqp", seed=seed)
+        first = solve_ipopt(loose, seed=seed, **SCALED_START_ONLY)
         if not first.success:
             continue
         if rng.random() >= 1.0 / 3.0:
             return loose, first.x
         pulled = _pull_range(rng, loose, first.x)
-        again = solve(pulled, "sqp", seed=seed)
+        again = solve_ipopt(pulled, seed=seed, **SCALED_START_ONLY)
         if again.success:
             return pulled, again.x
 
