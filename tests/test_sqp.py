@@ -5,15 +5,17 @@ from __future__ import annotations
 
 import csv
 import os
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from conftest import independent_violation
 from test_solver_comparison import random_problem
+from test_sqp_random_tasks import STRONG_SQP
 
 import delta_ocp as dk
 from delta_ocp.problem import paper_problem
-from delta_ocp.solvers.peak_sqp.local import run_local_sqp, run_lockstep
+from delta_ocp.solvers.peak_sqp.local import _steady_rows, run_local_sqp, run_lockstep
 from delta_ocp.solvers.peak_sqp.qp import solve_dense_qp
 from delta_ocp.solvers.peak_sqp.reduction import RANGE_KEEP, PeakModel
 from delta_ocp.solvers.registry import solve, solver_spec
@@ -203,6 +205,41 @@ def test_seeded_random_tasks_match_ipopt():
         assert independent_violation(problem, sqp.x) <= 1e-9 + 1e-11
         assert sqp.fun <= ipopt.fun * (1.0 + 1e-7)
         assert sqp.fun == pytest.approx(ipopt.fun, rel=1e-7)
+
+
+@pytest.mark.parametrize("bounds", [(0.05, 0.1), (0.01, 0.3)])
+def test_key_point_on_the_range_end(bounds):
+    """The joint range's upper end at the highest key point (the paper's above-place
+    point): the range rows at that key point are its fixed angle, gradients of rounding
+    noise. Kept in the QP they drove the penalty to 1e14 and the runs stalled 2.1e-4
+    (paper box) and 1.7 % (0.01-0.3 s) above the optimum; now 1.1e-6 and 7.3e-7 above
+    (IPOPT: 5.3e-6, 2.1e-5). Not 1e-7: an interior key point on the range's end is
+    feasible only where that joint stops there, a constraint of the kind x^2 <= 0 that
+    neither solver meets at full speed. The reference: IPOPT and a 23-start SQP from
+    the PSO's answer, each checked independently."""
+    paper = paper_problem(time_bounds_s=bounds)
+    low, _ = paper.geometry.joint_limits_rad
+    on_end = replace(paper.geometry, joint_limits_rad=(low, float(paper.knots_rad.max())))
+    problem = replace(paper, geometry=on_end)
+    result = solve(problem, "sqp", seed=0)
+    assert result.success, result.message
+    assert independent_violation(problem, result.x) <= 1e-9 + 1e-11
+    swarm = solve(problem, "improved_pso", seed=0)
+    strong = solve(problem, "sqp", seed=1, options={**STRONG_SQP, "starts": (tuple(swarm.x),)})
+    points = [solve_ipopt(problem, seed=0).x, strong.x, swarm.x]
+    reference = min(
+        float(np.sum(x)) for x in points if independent_violation(problem, x) <= 1e-9 + 1e-11
+    )
+    assert result.fun <= reference * (1.0 + 1e-5)
+
+
+def test_steady_rows_leave_the_qp_only_when_met():
+    """A row whose gradient is rounding noise leaves the QP if it is met (to rounding);
+    a violated one stays (no step can fix it: the QP is then inconsistent)."""
+    gradients = np.array([[1.0, -2.0], [1e-16, -2e-16], [1e-16, 0.0], [3e-11, 1e-10]])
+    values = np.array([-0.1, 2.6e-16, 1e-6, 0.0])
+    assert _steady_rows(gradients, values).tolist() == [False, True, False, False]
+    assert _steady_rows(np.zeros((0, 2)), np.zeros(0)).size == 0
 
 
 def test_local_run_from_an_infeasible_start_converges():

@@ -49,6 +49,9 @@ ARMIJO = 1e-4
 ELASTIC_PRICE = 100.0
 #: Largest step per time, as a fraction of the bound width.
 RADIUS_FRACTION = 0.5
+#: A kept row whose gradient is below this fraction of the largest kept gradient is
+#: rounding noise (see ``_steady_rows``).
+STEADY_GRADIENT = 1e-12
 
 
 @dataclass(frozen=True)
@@ -226,18 +229,46 @@ def _qp_step(point: Linearisation, hessian, lower, upper, radius):
 
 
 def _plain_or_elastic_step(point: Linearisation, hessian, lower, upper, radius):
+    gradients = point.kept_gradients
+    values = point.values[point.kept]
+    steady = _steady_rows(gradients, values)
+    if not np.any(steady):
+        return _plain_or_elastic_qp(point, hessian, gradients, values, lower, upper, radius)
+    step = _plain_or_elastic_qp(
+        point, hessian, gradients[~steady], values[~steady], lower, upper, radius
+    )
+    if step is None:
+        return None
+    multipliers = np.zeros(values.size)
+    multipliers[~steady] = step[1]
+    return step[0], multipliers
+
+
+def _steady_rows(gradients, values) -> np.ndarray:
+    """Rows a step cannot move, met to rounding: out of the QP (they hold for every step).
+
+    A joint-range row at a key point (s = 0 or 1, or a root of q' within rounding of
+    it) is the key point's angle, fixed by the path: its gradient is rounding noise,
+    and its value too when the key point is on the range's end (the IK accepts it
+    there). Kept, such a row lets the QP's multipliers, and so the merit's penalty,
+    grow without bound (1e14 and more were seen), and the line search stalls.
+    """
+    if gradients.size == 0:
+        return np.zeros(0, dtype=bool)
+    largest = np.abs(gradients).max(axis=1)
+    return (largest <= STEADY_GRADIENT * largest.max()) & (values <= FEASIBILITY_TARGET)
+
+
+def _plain_or_elastic_qp(point: Linearisation, hessian, gradients, values, lower, upper, radius):
     times = point.times_s
     n = times.size
-    rows = point.kept
-    gradients = point.kept_gradients
-    values = point.values[rows]
     step_low = np.maximum(lower - times, -radius)
     step_high = np.minimum(upper - times, radius)
     matrix = np.concatenate([gradients, _box_rows(n)])
     bounds = np.concatenate([-values, step_high, -step_low])
     solution = solve_dense_qp(hessian, np.ones(n), matrix, bounds)
     if solution is not None:
-        return solution.x, solution.multipliers[: rows.size]
+        return solution.x, solution.multipliers[: values.size]
     return _elastic_step(point, hessian, gradients, values, step_low, step_high)
 
 
