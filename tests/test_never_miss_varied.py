@@ -37,15 +37,20 @@ or no certificate on a task the reference solves.
 ``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
 ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
-**Neither solver is never-miss here.** The first 1,000-task run (2026-12-15, 22:34 and
-23:54 min on two processes) had 10 misses: the SQP 8, IPOPT 4 (two tasks both). 32 tasks
-have a key point on the joint range's end (within 1e-9 of its width; the range pull
-puts it there when the motion does not overshoot the outermost key point), and 7 of
-the misses are among them; the other 968 tasks gave 3: an SQP local optimum 17 % above
-(30065), an SQP stop 0.47 % above next to a fold of a range extremum (30456), and both
-solvers 2e-7 and 4e-7 above on a key point 0.4 % of the range from its end (30656).
-So the slow test is a strict expected failure until these are fixed, and
-``test_known_misses`` keeps one task of each kind in the default run.
+**Neither solver is never-miss here.** The first 1,000-task run (the loose solves then
+the SQP's, so a few tasks differ from today's) had 10 misses, the SQP 8 and IPOPT 4; 32
+of its tasks had a key point on the joint range's end (within 1e-9 of its width: the
+range pull puts it there when the motion does not overshoot the outermost key point),
+and 7 of the misses were among them. The SQP now leaves rows that no step can move out
+of its QP (``peak_sqp/local.py``, ``_steady_rows``). The run of today's code (34:54 and
+37:27 min on two processes, beside other work) had 9 misses: the SQP 3, none with a
+key point on a limit (a local optimum 17 % above, 30065; a stop 0.47 % above next to
+a fold of a range extremum, 30456; 1.9e-7 above with a key point 0.4 % of the range
+from its end, 30656), and IPOPT 7, six of them with a key point on the range's end
+(4.8e-7 to 1 % above) and 30656 (3.8e-7). Binding at the SQP's answers, tasks per kind:
+joint range 301, velocity 720, acceleration 210, jerk 178, raised lower bound 384,
+cut upper bound 310. The slow test is a strict expected failure until these are
+fixed, and ``test_known_misses`` keeps one task of each kind in the default run.
 """
 
 from __future__ import annotations
@@ -332,7 +337,7 @@ def test_varied_tasks():
 @pytest.mark.xfail(
     strict=True,
     raises=AssertionError,
-    reason="first run (2026-12-15): 10 of 1,000 tasks missed, sqp 8, ipopt 4 (KNOWN_MISSES)",
+    reason="9 of 1,000 tasks missed (2026-12-15): sqp 3, ipopt 7 (KNOWN_MISSES)",
 )
 def test_varied_tasks_1000():
     seeds = range(30_000, 31_000)
@@ -347,18 +352,18 @@ def test_varied_tasks_1000():
     assert all(coverage[kind] >= 10 for kind in coverage), coverage
 
 
-#: Misses of the first 1,000-task run, one of each kind, kept as strict expected failures
-#: (a fix turns them into passes, which fails the run until this table is updated).
-#: A key point on the joint range's end makes the range constraint degenerate near it:
-#: an interior knot there needs zero velocity in that joint, and at a path end the
-#: range rows of the last piece have (near) zero gradients.
+#: Misses of the 1,000-task run (2026-12-15, after the SQP's steady-row fix), one task of
+#: each kind, kept as strict expected failures (a fix turns them into passes, which fails
+#: the run until this table is updated). A key point on the joint range's end makes the
+#: range constraint degenerate near it: an interior key point there is feasible only
+#: where that joint stops, and at a path end the last piece's range rows have (near)
+#: zero gradients.
 KNOWN_MISSES = {
-    (30_353, "sqp"): "key point on the range limit: zero-gradient range rows, penalty 1e14",
-    (30_353, "ipopt"): "key point on the range limit: 5e-7 above",
-    (30_557, "sqp"): "key point on the range limit: 5.7 % above from 3, 8 and 16 random starts",
-    (30_246, "ipopt"): "key point on the range limit: 4 of 5 starts not certified, 0.7 % above",
     (30_065, "sqp"): "a local optimum 17 % above from all 5 starts (8 random starts find it)",
     (30_456, "sqp"): "stuck at a first-order point where a range extremum is about to fold",
+    (30_656, "sqp"): "1.9e-7 above, a key point 0.4 % of the range from its end",
+    (30_656, "ipopt"): "3.8e-7 above, a key point 0.4 % of the range from its end",
+    (30_246, "ipopt"): "key point on the range's end: 4 of 5 starts not certified, 0.37 % above",
 }
 
 
