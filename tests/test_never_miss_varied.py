@@ -68,14 +68,13 @@ from test_ipopt_random_tasks import (
     _certified_independently,
     run_tasks,
 )
-from test_sqp_random_tasks import STRONG_SQP
+from test_sqp_random_tasks import reference_total
 
 from delta_ocp import DeltaGeometry, KinematicLimits, forward_kinematics
 from delta_ocp.errors import DeltaOCPError
 from delta_ocp.problem import SegmentTimeProblem
 from delta_ocp.solvers.registry import solve
 from delta_ocp.solvers.segment_nlp.solve import solve_ipopt
-from delta_ocp.solvers.swarm import solve_pso
 
 LOOSE_BOUNDS_S = (0.01, 0.8)
 MAX_SEGMENTS = 16
@@ -241,17 +240,6 @@ def varied_task(seed: int) -> SegmentTimeProblem:
     if mode in (1, 2):
         lower = min(float(np.min(times)) * (1.0 + rng.uniform(0.01, 0.4)), 0.9 * upper)
     return replace(loose, time_bounds_s=(lower, upper))
-
-
-def reference_total(problem: SegmentTimeProblem, candidates, seed: int) -> float:
-    """Best independently checked total over the candidates and the stronger search."""
-    swarm = solve_pso(problem, variant="improved", seed=seed)
-    pso_start = [swarm.x] if np.all(np.isfinite(swarm.x)) else []
-    options = {**STRONG_SQP, "starts": tuple(map(tuple, pso_start)) or None}
-    strong = solve(problem, "sqp", seed=seed + 100_000, options=options)
-    points = [*candidates, *pso_start, strong.x]
-    totals = [float(np.sum(x)) for x in points if _certified_independently(problem, x)]
-    return min(totals, default=np.inf)
 
 
 #: What binds at the SQP's certified answer, per task run (``binding``).

@@ -4,7 +4,8 @@ Each iteration linearises every near-active exact peak (:mod:`.reduction`), solv
 
     min 1'd + d'Bd / 2   s.t.  g + G d <= 0,   lower <= t + d <= upper,   |d| <= radius
 
-by :mod:`.qp`, and takes the longest step alpha in 1, 1/2, 1/4, ... that lowers the
+by :mod:`.qp` (rows that no step can move, met to rounding, left out: ``_steady_rows``),
+and takes the longest step alpha in 1, 1/2, 1/4, ... that lowers the
 exact l-infinity merit sum(t) + nu max(0, max_violation) enough (Armijo), with nu kept
 above 1.5 times the sum of the multipliers (an exact penalty). A linearisation with no
 feasible step (far from feasible, bounds active) gets the elastic QP: the rows relaxed
