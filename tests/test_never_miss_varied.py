@@ -58,6 +58,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import replace
+from functools import lru_cache
 
 import numpy as np
 import pytest
@@ -229,6 +230,7 @@ def _loose_optimum(rng, seed: int) -> tuple[SegmentTimeProblem, np.ndarray]:
             return pulled, again.x
 
 
+@lru_cache(maxsize=32)  # the default run's tests share tasks; each costs IPOPT solves
 def varied_task(seed: int) -> SegmentTimeProblem:
     """Task ``seed``: a loose random task with its time bounds pulled onto the optimum."""
     rng = np.random.default_rng([20_261_215, seed])
@@ -264,6 +266,7 @@ def binding(problem: SegmentTimeProblem, times_s) -> frozenset:
     return frozenset(active)
 
 
+@lru_cache(maxsize=8)  # both solvers' known misses of one task share it
 def _judged(seed: int):
     """(problem, {solver: result}, reference total) of task ``seed``."""
     problem = varied_task(seed)
@@ -281,12 +284,11 @@ def _miss(seed: int) -> str | None:
     for name, result in results.items():
         if result.success and not _certified_independently(problem, result.x):
             misses.append(f"{name}: certified x={result.x} fails the independent check")
+    solvable = np.isfinite(reference)  # else no point passes: nothing to miss
     for name, result in results.items():
-        if not np.isfinite(reference):
-            break
-        if not result.success:
+        if solvable and not result.success:
             misses.append(f"{name}: {result.status.value} but reference {reference!r}")
-        elif result.fun > reference * (1.0 + RELATIVE):
+        elif solvable and result.fun > reference * (1.0 + RELATIVE):
             misses.append(f"{name}: {result.fun!r} above reference {reference!r}")
     if not misses:
         return None

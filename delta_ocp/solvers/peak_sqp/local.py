@@ -232,16 +232,14 @@ def _qp_step(point: Linearisation, hessian, lower, upper, radius):
 def _plain_or_elastic_step(point: Linearisation, hessian, lower, upper, radius):
     gradients = point.kept_gradients
     values = point.values[point.kept]
-    steady = _steady_rows(gradients, values)
-    if not np.any(steady):
-        return _plain_or_elastic_qp(point, hessian, gradients, values, lower, upper, radius)
+    moving = ~_steady_rows(gradients, values)
     step = _plain_or_elastic_qp(
-        point, hessian, gradients[~steady], values[~steady], lower, upper, radius
+        point, hessian, gradients[moving], values[moving], lower, upper, radius
     )
     if step is None:
         return None
-    multipliers = np.zeros(values.size)
-    multipliers[~steady] = step[1]
+    multipliers = np.zeros(values.size)  # one per kept row, 0 for the steady ones
+    multipliers[moving] = step[1]
     return step[0], multipliers
 
 
