@@ -353,7 +353,6 @@ KNOWN_MISSES = {
     (30_456, "sqp"): "stuck at a first-order point where a range extremum is about to fold",
     (30_656, "sqp"): "1.9e-7 above, a key point 0.4 % of the range from its end",
     (30_656, "ipopt"): "3.8e-7 above, a key point 0.4 % of the range from its end",
-    (30_246, "ipopt"): "key point on the range's end: 4 of 5 starts not certified, 0.37 % above",
 }
 
 
@@ -369,3 +368,21 @@ def test_known_misses(seed, solver):
     _, results, reference = _judged(seed)
     result = results[solver]
     assert result.success and result.fun <= reference * (1.0 + RELATIVE), (result.fun, reference)
+
+
+#: Tasks IPOPT missed with a key point on the joint range's end (0.022 % and 4.8e-7
+#: above; 2, 3 and 0 of 5 starts certified), whose generation the fix did not move.
+#: Their angle slots next to that key point are now neutral (``knots_at_range_end`` in
+#: ``segment_nlp/build.py``); with the old slots both miss again.
+KEY_POINT_ON_RANGE_END = (30_425, 30_560)
+
+
+@pytest.mark.parametrize("seed", KEY_POINT_ON_RANGE_END)
+def test_key_point_on_the_range_end(seed):
+    problem, results, reference = _judged(seed)
+    lower, upper = problem.geometry.joint_limits_rad
+    gap = np.minimum(problem.knots_rad - lower, upper - problem.knots_rad).min()
+    assert gap <= 1e-9 * (upper - lower)  # the kind of task this is about
+    for name, result in results.items():
+        assert result.success and _certified_independently(problem, result.x), name
+        assert result.fun <= reference * (1.0 + RELATIVE), (name, result.fun, reference)

@@ -15,9 +15,11 @@ import pytest
 
 from delta_ocp.solvers.segment_nlp.build import (
     ANGLE_ORDER,
+    KNOT_EDGE,
     SLOT_WINDOW,
     _grid_points,
     build_segment_time_nlp,
+    knots_at_range_end,
 )
 from delta_ocp.trajectory.spline_system import solve_coefficients
 
@@ -86,3 +88,41 @@ def test_rows_equal_numpy_polynomial_evaluation(degrees, orders, layers, correct
         expected = _expected_rows(nlp, coefficients, times, slot_layers, layers)
         assert g.size - nlp.n_equalities == expected.size
         np.testing.assert_allclose(g[nlp.n_equalities :], expected, rtol=1e-11, atol=1e-11)
+
+
+def test_knots_at_range_end_marks_the_key_points_within_1e_6_of_the_width():
+    lower, upper = -0.5, 1.5  # width 2 rad: the margin is 2e-6 rad
+    knots = np.array([[-0.5, 0.0], [-0.5 + 1.9e-6, 1.5 - 1.9e-6], [-0.5 + 2.1e-6, 1.5]])
+    marked = knots_at_range_end(knots, (lower, upper))
+    assert marked.tolist() == [[True, False], [True, True], [False, True]]
+
+
+def test_angle_slots_next_to_a_key_point_on_the_range_end_are_neutral():
+    """A quartic whose q' has roots 5e-7, 0.4 and 1 - 5e-7 (written from its roots, not
+    by the NLP's code): next to a key point marked as on the range's end, the root
+    within KNOT_EDGE of it gets the neutral point; unmarked, every root is a slot; the
+    velocity slots and the other joints do not change."""
+    nlp = build_segment_time_nlp((4, 3, 4), (1,), n_joints=2, n_slot_layers=1)
+    edge = 0.5 * KNOT_EDGE
+    slope = P.polyfromroots([edge, 0.4, 1.0 - edge])  # q' lowest power first
+    angle = P.polyint(slope)
+    coefficients = np.zeros((3, 5, 2))
+    coefficients[:, :, 0] = angle
+    coefficients[:, :, 1] = angle
+    coefficients[1, 4, :] = 0.0  # the middle segment is a cubic: its own roots
+    plain = nlp.slot_values(coefficients)
+    at_start = np.zeros((4, 2), dtype=bool)
+    at_start[0, 0] = True  # key point 0, joint 0: the first segment's start
+    marked = nlp.slot_values(coefficients, at_start)
+    neutral = 0.5 / (nlp.grid.size - 1)
+    first_angle_block = plain[:3]  # (segment 0, order 0), joint 0's three slots
+    assert sorted(first_angle_block) == pytest.approx([edge, 0.4, 1.0 - edge], abs=1e-12)
+    changed = np.flatnonzero(marked != plain)
+    assert changed.size == 1 and plain[changed[0]] == pytest.approx(edge, abs=1e-12)
+    assert marked[changed[0]] == neutral
+    at_both = at_start.copy()
+    at_both[1, 0] = True  # key point 1 ends segment 0 and starts segment 1
+    both = nlp.slot_values(coefficients, at_both)
+    assert sorted(both[:3]) == pytest.approx(sorted([neutral, 0.4, neutral]), abs=1e-12)
+    assert np.array_equal(both[3:6], plain[3:6])  # joint 1 unmarked
+    assert np.array_equal(nlp.slot_values(coefficients, np.zeros((4, 2), bool)), plain)

@@ -53,6 +53,7 @@ __all__ = [
     "build_segment_time_nlp",
     "cached_segment_time_nlp",
     "cold_and_warm_solvers",
+    "knots_at_range_end",
 ]
 
 logger = get_logger(__name__)
@@ -230,11 +231,14 @@ class SegmentTimeNLP:
         zeros = np.zeros(self.n_equalities)
         return np.concatenate([zeros, lower]), np.concatenate([zeros, upper])
 
-    def slot_values(self, coefficients: np.ndarray) -> np.ndarray:
+    def slot_values(self, coefficients: np.ndarray, knots_at_range_end=None) -> np.ndarray:
         """Return the slots (n_slots,) for padded normalised coefficients (n, D + 1, J).
 
         Each slot is the real part of one root of p_k^(r+1); roots whose real part is
         outside (0, 1) get a neutral interior point (any s in [0, 1] is a valid point).
+        ``knots_at_range_end`` (n + 1, J) of bool marks the key points on a joint-range
+        end (:func:`knots_at_range_end`): an angle slot within ``KNOT_EDGE`` of such a
+        knot gets the neutral point too (see there).
         """
         neutral = 0.5 / (self.grid.size - 1)
         values = []
@@ -245,8 +249,37 @@ class SegmentTimeNLP:
             roots = companion_roots(slope)  # (J, count)
             real = np.real(roots)
             inside = (real > 0.0) & (real < 1.0) & np.isfinite(real)
+            if order == ANGLE_ORDER and knots_at_range_end is not None:
+                start, end = knots_at_range_end[segment], knots_at_range_end[segment + 1]
+                inside &= ~(start[:, None] & (real < KNOT_EDGE))
+                inside &= ~(end[:, None] & (real > 1.0 - KNOT_EDGE))
             values.append(np.where(inside, real, neutral).ravel())
         return np.concatenate(values) if values else np.zeros(0)
+
+
+#: A key point this close to a joint-range end, relative to the range's width, is on it.
+KNOT_AT_RANGE_END_REL = 1e-6
+
+#: Distance in s from such a key point inside which its segments' angle slots are neutral.
+KNOT_EDGE = 1e-6
+
+
+def knots_at_range_end(knots_rad: np.ndarray, joint_limits_rad) -> np.ndarray:
+    """Mark the key points (n + 1, J) on an end of the joint range (to 1e-6 of its width).
+
+    Next to such a knot, q' has roots (split multiple roots at a path end, or the stop
+    the range forces at an interior knot), and the angle row of their slots is the
+    knot's angle, fixed by the path: a row whose gradient is rounding noise and whose
+    value sits on the bound. IPOPT stalled on it (slacks pinned, iteration cap) and
+    certified up to 1 % above the optimum. Such slots get the neutral point instead,
+    still a valid point, so the NLP stays a relaxation. The overshoot left free within
+    KNOT_EDGE of the knot is O(KNOT_EDGE^2) of the angle's curvature, far below the
+    certificate's tolerance, which judges it anyway. Every other task is unchanged.
+    """
+    lower, upper = (float(v) for v in joint_limits_rad)
+    margin = KNOT_AT_RANGE_END_REL * (upper - lower)
+    knots = np.asarray(knots_rad, dtype=float)
+    return (knots - lower <= margin) | (upper - knots <= margin)
 
 
 def _derivative_at(coeffs, order: int, s):

@@ -65,6 +65,7 @@ from .build import (
     DEFAULT_SLOT_LAYERS,
     SegmentTimeNLP,
     cached_segment_time_nlp,
+    knots_at_range_end,
 )
 
 __all__ = [
@@ -244,6 +245,12 @@ def _padded_coefficients(problem: SegmentTimeProblem, times: np.ndarray) -> np.n
     return solve_coefficients(times[None, :], problem.knots_rad, problem.degrees)[0]
 
 
+def _slot_layer(problem: SegmentTimeProblem, nlp: SegmentTimeNLP, times: np.ndarray):
+    """The slots of ``times``, neutral next to a key point on a joint-range end."""
+    on_end = knots_at_range_end(problem.knots_rad, problem.geometry.joint_limits_rad)
+    return nlp.slot_values(_padded_coefficients(problem, times), on_end)
+
+
 def _stacked_coefficients(problem: SegmentTimeProblem, times: np.ndarray) -> np.ndarray:
     structure = spline_structure(problem.degrees)
     padded = _padded_coefficients(problem, times)
@@ -300,7 +307,7 @@ def _add_layer(problem, nlp: SegmentTimeNLP, state: _Exchange, times, solution, 
     those of the next layer shifted, and a new layer's rows start inactive.
     """
     dropped = int(len(state.layers) >= max_layers)
-    new_layer = nlp.slot_values(_padded_coefficients(problem, times))
+    new_layer = _slot_layer(problem, nlp, times)
     state.layers = [*state.layers[dropped:], new_layer]
     lam_g = np.asarray(solution["lam_g"], dtype=float).ravel()
     if dropped:
@@ -324,7 +331,7 @@ def _run_start(problem, nlps: _LayeredNLPs, start_s, options: IpoptOptions) -> S
     nlp = nlps(1)
     bounds = _variable_bounds(problem, nlp)
     times = np.clip(np.asarray(start_s, dtype=float), *problem.time_bounds_s)
-    first_layer = nlp.slot_values(_padded_coefficients(problem, times))
+    first_layer = _slot_layer(problem, nlp, times)
     state = _Exchange(
         x0=nlp.pack_x(times, _stacked_coefficients(problem, times)), layers=[first_layer]
     )
