@@ -62,20 +62,22 @@ from functools import lru_cache
 
 import numpy as np
 import pytest
-from conftest import _extremes, reference_local_coefficients
+from conftest import _extremes, independent_violation, reference_local_coefficients
 from test_ipopt_random_tasks import (
     RELATIVE,
     SCALED_START_ONLY,
     _certified_independently,
     run_tasks,
 )
-from test_sqp_random_tasks import reference_total
+from test_sqp_random_tasks import STRONG_SQP, reference_total
 
 from delta_ocp import DeltaGeometry, KinematicLimits, forward_kinematics
 from delta_ocp.errors import DeltaOCPError
 from delta_ocp.problem import SegmentTimeProblem
+from delta_ocp.solvers.peak_sqp.solve import solve_peak_sqp
 from delta_ocp.solvers.registry import solve
 from delta_ocp.solvers.segment_nlp.solve import solve_ipopt
+from delta_ocp.solvers.swarm import solve_pso
 
 LOOSE_BOUNDS_S = (0.01, 0.8)
 MAX_SEGMENTS = 16
@@ -275,21 +277,71 @@ def _judged(seed: int):
     return problem, results, reference_total(problem, candidates, seed)
 
 
+#: Floor of the violation a matched reference is held to (``matched_reference``).
+MATCHED_FLOOR = 1e-12
+
+
+def matched_reference(problem, seed: int, answer_s, results) -> float:
+    """The reference's search again, held to the violation of ``answer_s`` (>= 1e-12).
+
+    The reference counts points up to the certificate's 1e-9 outside a limit. Where a
+    constraint's multiplier is large, that margin alone buys more than ``RELATIVE`` of
+    time: in task 30656 (the range binding next to a key point 0.4 % of the range from
+    its end) the strong search's point lies 6.4e-10 outside the range and 3.8e-7 below
+    IPOPT's, which lies 1.7e-16 outside; held to 1e-12 the same search ends 3.6e-10
+    above IPOPT's point. So an answer above the reference is judged again against the
+    best point no more violating than itself: the PSO's answer, the other solver's, and
+    the strong SQP search run with the answer's violation as its tolerance. A miss is
+    a miss under both judgements.
+    """
+    level = max(independent_violation(problem, answer_s), MATCHED_FLOOR)
+    swarm = solve_pso(problem, variant="improved", seed=seed)
+    starts = [tuple(swarm.x)] if np.all(np.isfinite(swarm.x)) else None
+    strict = solve_peak_sqp(
+        problem,
+        seed=seed + 100_000,
+        starts=starts,
+        n_scaled_samples=STRONG_SQP["n_scaled_samples"],
+        n_rate_shapes=0,
+        include_upper_start=True,
+        n_random_starts=STRONG_SQP["n_random_starts"],
+        max_iterations=200,
+        tolerance=level,
+    )
+    points = [swarm.x, strict.times_s, *(r.x for r in results.values() if r.success)]
+    lower, upper = problem.time_bounds_s
+    totals = [
+        float(np.sum(x))
+        for x in points
+        if np.all((x >= lower) & (x <= upper)) and independent_violation(problem, x) <= level
+    ]
+    return min(totals, default=np.inf)
+
+
+def _solver_miss(seed: int, name: str) -> str | None:
+    """What went wrong for solver ``name`` on task ``seed``, or None."""
+    problem, results, reference = _judged(seed)
+    result = results[name]
+    if result.success and not _certified_independently(problem, result.x):
+        return f"{name}: certified x={result.x} fails the independent check"
+    if not np.isfinite(reference):  # no point passes: nothing to miss
+        return None
+    if not result.success:
+        return f"{name}: {result.status.value} but reference {reference!r}"
+    if result.fun <= reference * (1.0 + RELATIVE):
+        return None
+    matched = matched_reference(problem, seed, result.x, results)
+    if result.fun <= matched * (1.0 + RELATIVE):
+        return None
+    return f"{name}: {result.fun!r} above reference {reference!r} (and {matched!r} matched)"
+
+
 def _miss(seed: int) -> str | None:
     """What went wrong on task ``seed`` for either solver, or None."""
-    problem, results, reference = _judged(seed)
+    problem, results, _ = _judged(seed)
     if results["sqp"].success:
         BINDING[seed] = binding(problem, results["sqp"].x)
-    misses = []
-    for name, result in results.items():
-        if result.success and not _certified_independently(problem, result.x):
-            misses.append(f"{name}: certified x={result.x} fails the independent check")
-    solvable = np.isfinite(reference)  # else no point passes: nothing to miss
-    for name, result in results.items():
-        if solvable and not result.success:
-            misses.append(f"{name}: {result.status.value} but reference {reference!r}")
-        elif solvable and result.fun > reference * (1.0 + RELATIVE):
-            misses.append(f"{name}: {result.fun!r} above reference {reference!r}")
+    misses = [m for m in (_solver_miss(seed, name) for name in results) if m is not None]
     if not misses:
         return None
     family = "-".join(map(str, problem.degrees))
@@ -351,8 +403,6 @@ def test_varied_tasks_1000():
 KNOWN_MISSES = {
     (30_065, "sqp"): "a local optimum 17 % above from all 5 starts (8 random starts find it)",
     (30_456, "sqp"): "stuck at a first-order point where a range extremum is about to fold",
-    (30_656, "sqp"): "1.9e-7 above, a key point 0.4 % of the range from its end",
-    (30_656, "ipopt"): "3.8e-7 above, a key point 0.4 % of the range from its end",
 }
 
 
@@ -365,9 +415,8 @@ def _known_miss(seed: int, solver: str, why: str):
     ("seed", "solver"), [_known_miss(*key, why) for key, why in KNOWN_MISSES.items()]
 )
 def test_known_misses(seed, solver):
-    _, results, reference = _judged(seed)
-    result = results[solver]
-    assert result.success and result.fun <= reference * (1.0 + RELATIVE), (result.fun, reference)
+    miss = _solver_miss(seed, solver)
+    assert miss is None, miss
 
 
 #: Tasks IPOPT missed with a key point on the joint range's end (0.022 % and 4.8e-7
@@ -386,3 +435,19 @@ def test_key_point_on_the_range_end(seed):
     for name, result in results.items():
         assert result.success and _certified_independently(problem, result.x), name
         assert result.fun <= reference * (1.0 + RELATIVE), (name, result.fun, reference)
+
+
+def test_a_reference_on_the_tolerance_is_judged_at_equal_violation():
+    """Task 30656: the reference's point lies 6.4e-10 outside the range, within the
+    certificate's 1e-9, and 3.8e-7 below IPOPT's (1.7e-16 outside): the range's large
+    multiplier there turns the tolerance into time. Held to each answer's own violation
+    the same search finds nothing more than 1e-7 below either solver."""
+    seed = 30_656
+    problem, results, reference = _judged(seed)
+    for name, result in results.items():
+        assert result.success and _certified_independently(problem, result.x), name
+        matched = matched_reference(problem, seed, result.x, results)
+        assert result.fun <= matched * (1.0 + RELATIVE), (name, result.fun, matched)
+    strict = matched_reference(problem, seed, results["ipopt"].x, results)
+    assert independent_violation(problem, results["ipopt"].x) <= MATCHED_FLOOR
+    assert reference < strict * (1.0 - RELATIVE)  # the tolerance bought that much time
