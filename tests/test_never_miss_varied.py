@@ -64,6 +64,7 @@ import numpy as np
 import pytest
 from conftest import _extremes, independent_violation, reference_local_coefficients
 from test_ipopt_random_tasks import (
+    LONG,
     RELATIVE,
     SCALED_START_ONLY,
     _certified_independently,
@@ -270,18 +271,39 @@ def binding(problem: SegmentTimeProblem, times_s) -> frozenset:
 
 @lru_cache(maxsize=8)  # both solvers' known misses of one task share it
 def _judged(seed: int):
-    """(problem, {solver: result}, reference total) of task ``seed``."""
+    """(problem, {solver: result}, reference total, searched points) of task ``seed``.
+
+    The reference unites two searches: the SQP's (``test_sqp_random_tasks``: the PSO's
+    answer, then 23 SQP starts from it) and IPOPT's (``test_ipopt_random_tasks`` at the
+    long runs' effort: 9 starts from the PSO's answer, the upper bounds, 6 random ones
+    and the cheapest of 4,096 scaled shapes), each point checked independently.
+    """
     problem = varied_task(seed)
     results = {name: solve(problem, name, seed=seed) for name in ("sqp", "ipopt")}
     candidates = [r.x for r in results.values() if r.success]
-    return problem, results, reference_total(problem, candidates, seed)
+    searched = _ipopt_search(problem, seed)
+    reference = reference_total(problem, [*candidates, searched], seed)
+    return problem, results, reference, searched
+
+
+def _ipopt_search(problem, seed: int) -> np.ndarray:
+    swarm = solve_pso(problem, variant="improved", seed=seed)
+    start = [swarm.x] if np.all(np.isfinite(swarm.x)) else None
+    return solve_ipopt(
+        problem,
+        starts=start,
+        n_random_starts=LONG.random_starts,
+        include_upper_start=True,
+        n_scaled_samples=LONG.scaled_samples,
+        seed=seed + 200_000,
+    ).x
 
 
 #: Floor of the violation a matched reference is held to (``matched_reference``).
 MATCHED_FLOOR = 1e-12
 
 
-def matched_reference(problem, seed: int, answer_s, results) -> float:
+def matched_reference(problem, seed: int, answer_s, results, searched) -> float:
     """The reference's search again, held to the violation of ``answer_s`` (>= 1e-12).
 
     The reference counts points up to the certificate's 1e-9 outside a limit. Where a
@@ -290,9 +312,9 @@ def matched_reference(problem, seed: int, answer_s, results) -> float:
     its end) the strong search's point lies 6.4e-10 outside the range and 3.8e-7 below
     IPOPT's, which lies 1.7e-16 outside; held to 1e-12 the same search ends 3.6e-10
     above IPOPT's point. So an answer above the reference is judged again against the
-    best point no more violating than itself: the PSO's answer, the other solver's, and
-    the strong SQP search run with the answer's violation as its tolerance. A miss is
-    a miss under both judgements.
+    best point no more violating than itself: the PSO's answer, both solvers' answers
+    (``results``), IPOPT's search (``searched``), and the strong SQP search run with
+    the answer's violation as its tolerance. A miss is a miss under both judgements.
     """
     level = max(independent_violation(problem, answer_s), MATCHED_FLOOR)
     swarm = solve_pso(problem, variant="improved", seed=seed)
@@ -308,7 +330,7 @@ def matched_reference(problem, seed: int, answer_s, results) -> float:
         max_iterations=200,
         tolerance=level,
     )
-    points = [swarm.x, strict.times_s, *(r.x for r in results.values() if r.success)]
+    points = [swarm.x, strict.times_s, searched, *(r.x for r in results if r.success)]
     lower, upper = problem.time_bounds_s
     totals = [
         float(np.sum(x))
@@ -320,7 +342,7 @@ def matched_reference(problem, seed: int, answer_s, results) -> float:
 
 def _solver_miss(seed: int, name: str) -> str | None:
     """What went wrong for solver ``name`` on task ``seed``, or None."""
-    problem, results, reference = _judged(seed)
+    problem, results, reference, searched = _judged(seed)
     result = results[name]
     if result.success and not _certified_independently(problem, result.x):
         return f"{name}: certified x={result.x} fails the independent check"
@@ -330,7 +352,7 @@ def _solver_miss(seed: int, name: str) -> str | None:
         return f"{name}: {result.status.value} but reference {reference!r}"
     if result.fun <= reference * (1.0 + RELATIVE):
         return None
-    matched = matched_reference(problem, seed, result.x, results)
+    matched = matched_reference(problem, seed, result.x, [*results.values()], searched)
     if result.fun <= matched * (1.0 + RELATIVE):
         return None
     return f"{name}: {result.fun!r} above reference {reference!r} (and {matched!r} matched)"
@@ -338,7 +360,7 @@ def _solver_miss(seed: int, name: str) -> str | None:
 
 def _miss(seed: int) -> str | None:
     """What went wrong on task ``seed`` for either solver, or None."""
-    problem, results, _ = _judged(seed)
+    problem, results, *_ = _judged(seed)
     if results["sqp"].success:
         BINDING[seed] = binding(problem, results["sqp"].x)
     misses = [m for m in (_solver_miss(seed, name) for name in results) if m is not None]
@@ -428,7 +450,7 @@ KEY_POINT_ON_RANGE_END = (30_425, 30_560)
 
 @pytest.mark.parametrize("seed", KEY_POINT_ON_RANGE_END)
 def test_key_point_on_the_range_end(seed):
-    problem, results, reference = _judged(seed)
+    problem, results, reference, _ = _judged(seed)
     lower, upper = problem.geometry.joint_limits_rad
     gap = np.minimum(problem.knots_rad - lower, upper - problem.knots_rad).min()
     assert gap <= 1e-9 * (upper - lower)  # the kind of task this is about
@@ -443,11 +465,12 @@ def test_a_reference_on_the_tolerance_is_judged_at_equal_violation():
     multiplier there turns the tolerance into time. Held to each answer's own violation
     the same search finds nothing more than 1e-7 below either solver."""
     seed = 30_656
-    problem, results, reference = _judged(seed)
+    problem, results, reference, searched = _judged(seed)
+    answers = [*results.values()]
     for name, result in results.items():
         assert result.success and _certified_independently(problem, result.x), name
-        matched = matched_reference(problem, seed, result.x, results)
+        matched = matched_reference(problem, seed, result.x, answers, searched)
         assert result.fun <= matched * (1.0 + RELATIVE), (name, result.fun, matched)
-    strict = matched_reference(problem, seed, results["ipopt"].x, results)
+    strict = matched_reference(problem, seed, results["ipopt"].x, answers, searched)
     assert independent_violation(problem, results["ipopt"].x) <= MATCHED_FLOOR
     assert reference < strict * (1.0 - RELATIVE)  # the tolerance bought that much time
