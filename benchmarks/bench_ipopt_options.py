@@ -1,0 +1,114 @@
+"""IPOPT option variants against the shipped options, each in its own fresh process.
+
+Run: python benchmarks/bench_ipopt_options.py [--rounds 2] [--variant JSON ...]
+
+Each variant is a JSON object of nlpsol options added to ``IPOPT_OPTIONS`` (the cold
+and the warm solvers both get them), e.g. ``'{"ipopt.mu_oracle": "probing"}'``. The
+default variants are the ones measured in the seventh pass of issue 12. Every round
+runs the base and then each variant, each in a new Python process (the NLP is built
+with the options, so a process serves one variant), with CasADi's OpenBLAS on one
+thread as the tests and workers run it.
+
+A process solves the paper's four cases and two seeded random tasks of 4, 8 and 16
+segments (``bench_ipopt.random_task``) with the default policy, once to build and
+twice timed. Per group it prints the median of the best-of-two wall times, the median
+IPOPT iterations, and the largest relative difference of the certified totals from
+the base's: a variant that is faster but lands elsewhere is not the same solver.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_VARIANTS = (
+    {"ipopt.mu_oracle": "probing"},
+    {"ipopt.mu_oracle": "loqo"},
+    {"ipopt.mumps_scaling": 0, "ipopt.mumps_permuting_scaling": 0},
+)
+
+GROUPS = ("paper", "random 4", "random 8", "random 16")
+
+
+def _problems():
+    sys.path.insert(0, str(Path(__file__).parent))
+    from bench_ipopt import PAPER_CASES, random_task
+
+    from delta_ocp.problem import paper_problem
+
+    problems = [("paper", paper_problem(**kw)) for kw in PAPER_CASES.values()]
+    for n in (4, 8, 16):
+        problems += [(f"random {n}", random_task(n, seed)) for seed in range(2)]
+    return problems
+
+
+def child(options: dict) -> None:
+    """Solve every problem with ``options`` added; print one JSON line of results."""
+    import warnings
+
+    warnings.simplefilter("ignore")
+    from delta_ocp.solvers.segment_nlp import build
+
+    build.IPOPT_OPTIONS.update(options)
+    from delta_ocp.solvers.segment_nlp.solve import solve_ipopt
+
+    rows = []
+    for group, problem in _problems():
+        solve_ipopt(problem, seed=0)  # builds every NLP this problem needs
+        walls, result = [], None
+        for _ in range(2):
+            result = solve_ipopt(problem, seed=0)
+            walls.append(result.wall_time_s)
+        total = result.fun if result.success else float("nan")
+        rows.append({"group": group, "wall_s": min(walls), "nit": result.nit, "total_s": total})
+    print(json.dumps(rows))
+
+
+def _run_child(options: dict) -> list[dict]:
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
+    command = [sys.executable, __file__, "--child", json.dumps(options)]
+    output = subprocess.run(command, env=env, check=True, capture_output=True, text=True)
+    return json.loads(output.stdout.strip().splitlines()[-1])
+
+
+def _summary(rows: list[dict], base: list[dict]) -> str:
+    parts = []
+    for group in GROUPS:
+        mine = [r for r in rows if r["group"] == group]
+        theirs = [b for b in base if b["group"] == group]
+        gap = max(abs(r["total_s"] / b["total_s"] - 1.0) for r, b in zip(mine, theirs, strict=True))
+        wall = np.median([r["wall_s"] for r in mine]) * 1e3
+        nit = int(np.median([r["nit"] for r in mine]))
+        parts.append(f"{group}: {wall:.0f} ms {nit} it, totals {gap:.0e}")
+    return " | ".join(parts)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--variant", action="append", type=json.loads, default=None)
+    parser.add_argument("--child", type=json.loads, default=None, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.child is not None:
+        child(args.child)
+        return
+    from _timing import machine
+
+    print(machine())
+    variants = args.variant or list(DEFAULT_VARIANTS)
+    for round_number in range(1, args.rounds + 1):
+        base = _run_child({})
+        print(f"round {round_number} base {{}}: {_summary(base, base)}", flush=True)
+        for options in variants:
+            rows = _run_child(options)
+            print(f"round {round_number} {json.dumps(options)}: {_summary(rows, base)}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
