@@ -70,12 +70,11 @@ from test_ipopt_random_tasks import (
     _certified_independently,
     run_tasks,
 )
-from test_sqp_random_tasks import STRONG_SQP, reference_total
+from test_sqp_random_tasks import MATCHED_FLOOR, matched_reference, reference_total
 
 from delta_ocp import DeltaGeometry, KinematicLimits, forward_kinematics
 from delta_ocp.errors import DeltaOCPError
 from delta_ocp.problem import SegmentTimeProblem
-from delta_ocp.solvers.peak_sqp.solve import solve_peak_sqp
 from delta_ocp.solvers.registry import solve
 from delta_ocp.solvers.segment_nlp.solve import solve_ipopt
 from delta_ocp.solvers.swarm import solve_pso
@@ -299,47 +298,6 @@ def _ipopt_search(problem, seed: int) -> np.ndarray:
     ).x
 
 
-#: Floor of the violation a matched reference is held to (``matched_reference``).
-MATCHED_FLOOR = 1e-12
-
-
-def matched_reference(problem, seed: int, answer_s, results, searched) -> float:
-    """The reference's search again, held to the violation of ``answer_s`` (>= 1e-12).
-
-    The reference counts points up to the certificate's 1e-9 outside a limit. Where a
-    constraint's multiplier is large, that margin alone buys more than ``RELATIVE`` of
-    time: in task 30656 (the range binding next to a key point 0.4 % of the range from
-    its end) the strong search's point lies 6.4e-10 outside the range and 3.8e-7 below
-    IPOPT's, which lies 1.7e-16 outside; held to 1e-12 the same search ends 3.6e-10
-    above IPOPT's point. So an answer above the reference is judged again against the
-    best point no more violating than itself: the PSO's answer, both solvers' answers
-    (``results``), IPOPT's search (``searched``), and the strong SQP search run with
-    the answer's violation as its tolerance. A miss is a miss under both judgements.
-    """
-    level = max(independent_violation(problem, answer_s), MATCHED_FLOOR)
-    swarm = solve_pso(problem, variant="improved", seed=seed)
-    starts = [tuple(swarm.x)] if np.all(np.isfinite(swarm.x)) else None
-    strict = solve_peak_sqp(
-        problem,
-        seed=seed + 100_000,
-        starts=starts,
-        n_scaled_samples=STRONG_SQP["n_scaled_samples"],
-        n_rate_shapes=0,
-        include_upper_start=True,
-        n_random_starts=STRONG_SQP["n_random_starts"],
-        max_iterations=200,
-        tolerance=level,
-    )
-    points = [swarm.x, strict.times_s, searched, *(r.x for r in results if r.success)]
-    lower, upper = problem.time_bounds_s
-    totals = [
-        float(np.sum(x))
-        for x in points
-        if np.all((x >= lower) & (x <= upper)) and independent_violation(problem, x) <= level
-    ]
-    return min(totals, default=np.inf)
-
-
 def _solver_miss(seed: int, name: str) -> str | None:
     """What went wrong for solver ``name`` on task ``seed``, or None."""
     problem, results, reference, searched = _judged(seed)
@@ -352,7 +310,8 @@ def _solver_miss(seed: int, name: str) -> str | None:
         return f"{name}: {result.status.value} but reference {reference!r}"
     if result.fun <= reference * (1.0 + RELATIVE):
         return None
-    matched = matched_reference(problem, seed, result.x, [*results.values()], searched)
+    answers = [r.x for r in results.values() if r.success]
+    matched = matched_reference(problem, seed, result.x, [*answers, searched])
     if result.fun <= matched * (1.0 + RELATIVE):
         return None
     return f"{name}: {result.fun!r} above reference {reference!r} (and {matched!r} matched)"
@@ -466,11 +425,11 @@ def test_a_reference_on_the_tolerance_is_judged_at_equal_violation():
     the same search finds nothing more than 1e-7 below either solver."""
     seed = 30_656
     problem, results, reference, searched = _judged(seed)
-    answers = [*results.values()]
+    candidates = [*(r.x for r in results.values()), searched]
     for name, result in results.items():
         assert result.success and _certified_independently(problem, result.x), name
-        matched = matched_reference(problem, seed, result.x, answers, searched)
+        matched = matched_reference(problem, seed, result.x, candidates)
         assert result.fun <= matched * (1.0 + RELATIVE), (name, result.fun, matched)
-    strict = matched_reference(problem, seed, results["ipopt"].x, answers, searched)
+    strict = matched_reference(problem, seed, results["ipopt"].x, candidates)
     assert independent_violation(problem, results["ipopt"].x) <= MATCHED_FLOOR
     assert reference < strict * (1.0 - RELATIVE)  # the tolerance bought that much time

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from conftest import independent_violation
 from test_solver_comparison import random_problem
-from test_sqp_random_tasks import STRONG_SQP
+from test_sqp_random_tasks import STRONG_SQP, matched_reference
 
 import delta_ocp as dk
 from delta_ocp.problem import paper_problem
@@ -213,10 +213,13 @@ def test_key_point_on_the_range_end(bounds):
     point): the range rows at that key point are its fixed angle, gradients of rounding
     noise. Kept in the QP they drove the penalty to 1e14 and the runs stalled 2.1e-4
     (paper box) and 1.7 % (0.01-0.3 s) above the optimum; now 1.1e-6 and 7.3e-7 above
-    (IPOPT: 5.3e-6, 2.1e-5). Not 1e-7: an interior key point on the range's end is
-    feasible only where that joint stops there, a constraint of the kind x^2 <= 0 that
-    neither solver meets at full speed. The reference: IPOPT and a 23-start SQP from
-    the PSO's answer, each checked independently."""
+    (IPOPT: 5.2e-6, 2.1e-5). Those gaps are the tolerance's: an interior key point on
+    the range's end is feasible only where that joint stops there, a constraint of the
+    kind x^2 <= 0, and the reference's point lies up to 1e-9 outside it, which buys
+    time at the rate of a square root. Held to each answer's own violation (SQP 8.2e-10
+    and 7.1e-10, IPOPT 6.6e-11 and 3.3e-11), the same search finds nothing better by
+    1e-7. The reference: IPOPT and a 23-start SQP from the PSO's answer, each checked
+    independently."""
     paper = paper_problem(time_bounds_s=bounds)
     low, _ = paper.geometry.joint_limits_rad
     on_end = replace(paper.geometry, joint_limits_rad=(low, float(paper.knots_rad.max())))
@@ -226,11 +229,15 @@ def test_key_point_on_the_range_end(bounds):
     assert independent_violation(problem, result.x) <= 1e-9 + 1e-11
     swarm = solve(problem, "improved_pso", seed=0)
     strong = solve(problem, "sqp", seed=1, options={**STRONG_SQP, "starts": (tuple(swarm.x),)})
-    points = [solve_ipopt(problem, seed=0).x, strong.x, swarm.x]
+    ipopt = solve_ipopt(problem, seed=0)
+    points = [ipopt.x, strong.x, swarm.x]
     reference = min(
         float(np.sum(x)) for x in points if independent_violation(problem, x) <= 1e-9 + 1e-11
     )
     assert result.fun <= reference * (1.0 + 1e-5)
+    for answer in (result, ipopt):
+        matched = matched_reference(problem, 1, answer.x, points)
+        assert answer.fun <= matched * (1.0 + 1e-7), (answer.solver, answer.fun, matched)
 
 
 def test_steady_rows_leave_the_qp_only_when_met():

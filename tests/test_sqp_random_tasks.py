@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import independent_violation
 from test_ipopt_random_tasks import (
     RELATIVE,
     SCALED_START_ONLY,
@@ -31,6 +32,7 @@ from test_ipopt_random_tasks import (
     run_tasks,
 )
 
+from delta_ocp.solvers.peak_sqp.solve import solve_peak_sqp
 from delta_ocp.solvers.registry import solve
 from delta_ocp.solvers.segment_nlp.solve import solve_ipopt
 from delta_ocp.solvers.swarm import solve_pso
@@ -49,6 +51,48 @@ def reference_total(problem, candidates, seed: int, with_ipopt: bool = False) ->
     strong = solve(problem, "sqp", seed=seed + 100_000, options=options)
     points = [*candidates, *pso_start, strong.x]
     totals = [float(np.sum(x)) for x in points if _certified_independently(problem, x)]
+    return min(totals, default=np.inf)
+
+
+#: Floor of the violation a matched reference is held to (``matched_reference``).
+MATCHED_FLOOR = 1e-12
+
+
+def matched_reference(problem, seed: int, answer_s, candidates) -> float:
+    """The reference's search again, held to the violation of ``answer_s`` (>= 1e-12).
+
+    The reference counts points up to the certificate's 1e-9 outside a limit. Where a
+    constraint's multiplier is large, that margin alone buys more than ``RELATIVE`` of
+    time: in task 30656 of ``test_never_miss_varied`` (the range binding next to a key
+    point 0.4 % of the range from its end) the strong search's point lies 6.4e-10
+    outside the range and 3.8e-7 below IPOPT's, which lies 1.7e-16 outside; held to
+    1e-12 the same search ends 3.6e-10 above IPOPT's point. So an answer above the
+    reference is judged again against the best point no more violating than itself
+    among ``candidates`` (time vectors: the solvers' answers, other searches' points),
+    the PSO's answer, and the strong SQP search run with the answer's violation as its
+    tolerance. A miss is a miss under both judgements.
+    """
+    level = max(independent_violation(problem, answer_s), MATCHED_FLOOR)
+    swarm = solve_pso(problem, variant="improved", seed=seed)
+    starts = [tuple(swarm.x)] if np.all(np.isfinite(swarm.x)) else None
+    strict = solve_peak_sqp(
+        problem,
+        seed=seed + 100_000,
+        starts=starts,
+        n_scaled_samples=STRONG_SQP["n_scaled_samples"],
+        n_rate_shapes=0,
+        include_upper_start=True,
+        n_random_starts=STRONG_SQP["n_random_starts"],
+        max_iterations=200,
+        tolerance=level,
+    )
+    points = [swarm.x, strict.times_s, *map(np.asarray, candidates)]
+    lower, upper = problem.time_bounds_s
+    totals = [
+        float(np.sum(x))
+        for x in points
+        if np.all((x >= lower) & (x <= upper)) and independent_violation(problem, x) <= level
+    ]
     return min(totals, default=np.inf)
 
 
