@@ -298,6 +298,11 @@ def _ipopt_search(problem, seed: int) -> np.ndarray:
     ).x
 
 
+#: Answers above the reference only by its tolerance (within RELATIVE of the matched
+#: reference), by task: reported by the slow run, not counted as misses.
+TOLERANCE_ONLY: dict[int, list[str]] = {}
+
+
 def _solver_miss(seed: int, name: str) -> str | None:
     """What went wrong for solver ``name`` on task ``seed``, or None."""
     problem, results, reference, searched = _judged(seed)
@@ -313,6 +318,7 @@ def _solver_miss(seed: int, name: str) -> str | None:
     answers = [r.x for r in results.values() if r.success]
     matched = matched_reference(problem, seed, result.x, [*answers, searched])
     if result.fun <= matched * (1.0 + RELATIVE):
+        TOLERANCE_ONLY.setdefault(seed, []).append(f"{name} {result.fun / reference - 1:.1e}")
         return None
     return f"{name}: {result.fun!r} above reference {reference!r} (and {matched!r} matched)"
 
@@ -372,6 +378,7 @@ def test_varied_tasks_1000():
         if log:
             with open(log, "a") as stream:
                 stream.write(f"binding at the SQP's answer, tasks per kind: {coverage}\n")
+                stream.write(f"above the reference by its tolerance only: {TOLERANCE_ONLY}\n")
     assert all(coverage[kind] >= 10 for kind in coverage), coverage
 
 
