@@ -28,29 +28,40 @@ binds at the optimum of some of their tasks.
 Both certified solvers, ``sqp`` and ``ipopt`` at their defaults, are judged against
 one reference: the best total, each point checked by ``independent_violation``
 (``conftest``: none of the package's spline, peak or range code), over both answers,
-the improved PSO and the SQP from the PSO's answer, the upper bounds, 20 random starts
-and the cheapest of 4,096 scaled shapes (another seed). A miss is a certified answer
-that fails the independent check, a total more than ``RELATIVE`` above the reference,
-or no certificate on a task the reference solves.
+the improved PSO, the SQP from the PSO's answer, the upper bounds, 20 random starts and
+the cheapest of 4,096 scaled shapes (another seed), and IPOPT from the PSO's answer,
+the upper bounds, 6 random starts and the cheapest of 4,096 scaled shapes (a third
+seed). A miss is a certified answer that fails the independent check, no certificate
+on a task the reference solves, or a total more than ``RELATIVE`` above the reference
+*and* above the same search held to the answer's own violation
+(``test_sqp_random_tasks.matched_reference``): near a degenerate constraint the
+reference's 1e-9 of tolerance alone can be worth more than 1e-7 of time.
 
 ``pytest -m slow -k varied_tasks_1000`` runs 1,000 tasks (seeds 30000-30999);
 ``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
 ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
-**Neither solver is never-miss here.** The first 1,000-task run (the loose solves then
-the SQP's, so a few tasks differ from today's) had 10 misses, the SQP 8 and IPOPT 4; 32
-of its tasks had a key point on the joint range's end (within 1e-9 of its width: the
-range pull puts it there when the motion does not overshoot the outermost key point),
-and 7 of the misses were among them. The SQP now leaves rows that no step can move out
-of its QP (``peak_sqp/local.py``, ``_steady_rows``). The run of today's code (34:54 and
-37:27 min on two processes, beside other work) had 9 misses: the SQP 3, none with a
-key point on a limit (a local optimum 17 % above, 30065; a stop 0.47 % above next to
-a fold of a range extremum, 30456; 1.9e-7 above with a key point 0.4 % of the range
-from its end, 30656), and IPOPT 7, six of them with a key point on the range's end
-(4.8e-7 to 1 % above) and 30656 (3.8e-7). Binding at the SQP's answers, tasks per kind:
-joint range 301, velocity 720, acceleration 210, jerk 178, raised lower bound 384,
-cut upper bound 310. The slow test is a strict expected failure until these are
-fixed, and ``test_known_misses`` keeps one task of each kind in the default run.
+**IPOPT never missed here; the SQP missed 2 in 1,000.** History of the runs:
+
+- First run (the loose solves then the SQP's, so a few tasks differ): 10 misses, the
+  SQP 8 and IPOPT 4. 32 of its tasks had a key point on the joint range's end (within
+  1e-9 of its width: the range pull puts it there when the motion does not overshoot
+  the outermost key point), and 7 of the misses were among them. The SQP then left
+  rows that no step can move out of its QP (``peak_sqp/local.py``, ``_steady_rows``).
+- Second run: 9 misses, the SQP 3 and IPOPT 7, six of IPOPT's with a key point on the
+  range's end (4.8e-7 to 1 % above). IPOPT's angle slots next to such a key point now
+  take the neutral point (``knots_at_range_end`` in ``segment_nlp/build.py``).
+- This run (seventh pass of issue 12; 43:18 and 45:30 min on two processes): **2
+  misses, both the SQP's**: a local optimum 17 % above that none of its five starts
+  reaches (30065) and a stop 0.47 % above next to a fold of a range extremum (30456).
+  29 tasks have a key point within 1e-6 of the range's width from its end (28 of them
+  to rounding); none missed. Above the reference by its tolerance only (not misses):
+  30656 (SQP 1.9e-7, IPOPT 3.8e-7) and 30748 (both 1.2e-7). Binding at the SQP's
+  answers, tasks per kind: joint range 301, velocity 720, acceleration 210, jerk 178,
+  raised lower bound 384, cut upper bound 311.
+
+The slow test is a strict expected failure until the SQP's two are fixed, and
+``test_known_misses`` keeps both in the default run.
 """
 
 from __future__ import annotations
@@ -366,7 +377,7 @@ def test_varied_tasks():
 @pytest.mark.xfail(
     strict=True,
     raises=AssertionError,
-    reason="9 of 1,000 tasks missed (2026-12-15): sqp 3, ipopt 7 (KNOWN_MISSES)",
+    reason="2 of 1,000 tasks missed (2026-12-15, seventh pass): sqp 2, ipopt 0 (KNOWN_MISSES)",
 )
 def test_varied_tasks_1000():
     seeds = range(30_000, 31_000)
@@ -382,12 +393,9 @@ def test_varied_tasks_1000():
     assert all(coverage[kind] >= 10 for kind in coverage), coverage
 
 
-#: Misses of the 1,000-task run (2026-12-15, after the SQP's steady-row fix), one task of
-#: each kind, kept as strict expected failures (a fix turns them into passes, which fails
-#: the run until this table is updated). A key point on the joint range's end makes the
-#: range constraint degenerate near it: an interior key point there is feasible only
-#: where that joint stops, and at a path end the last piece's range rows have (near)
-#: zero gradients.
+#: The misses of the last 1,000-task run (2026-12-15, seventh pass of issue 12), kept
+#: as strict expected failures (a fix turns them into passes, which fails the run until
+#: this table is updated).
 KNOWN_MISSES = {
     (30_065, "sqp"): "a local optimum 17 % above from all 5 starts (8 random starts find it)",
     (30_456, "sqp"): "stuck at a first-order point where a range extremum is about to fold",
