@@ -60,8 +60,9 @@ reference's 1e-9 of tolerance alone can be worth more than 1e-7 of time.
   answers, tasks per kind: joint range 301, velocity 720, acceleration 210, jerk 178,
   raised lower bound 384, cut upper bound 311.
 
-The slow test is a strict expected failure until the SQP's two are fixed, and
-``test_known_misses`` keeps both in the default run.
+The slow test passes when IPOPT misses none and the SQP exactly its known misses
+(``KNOWN_MISSES``); ``test_known_misses`` keeps both in the default run as strict
+expected failures.
 """
 
 from __future__ import annotations
@@ -334,12 +335,24 @@ def _solver_miss(seed: int, name: str) -> str | None:
     return f"{name}: {result.fun!r} above reference {reference!r} (and {matched!r} matched)"
 
 
+#: The known misses (``KNOWN_MISSES``) met by the tasks run, and the tasks run.
+KNOWN_SEEN: set[tuple[int, str]] = set()
+TASKS_RUN: set[int] = set()
+
+
 def _miss(seed: int) -> str | None:
-    """What went wrong on task ``seed`` for either solver, or None."""
+    """What went wrong on task ``seed`` for either solver, or None (known misses aside)."""
     problem, results, *_ = _judged(seed)
+    TASKS_RUN.add(seed)
     if results["sqp"].success:
         BINDING[seed] = binding(problem, results["sqp"].x)
-    misses = [m for m in (_solver_miss(seed, name) for name in results) if m is not None]
+    misses = []
+    for name in results:
+        miss = _solver_miss(seed, name)
+        if miss is not None and (seed, name) in KNOWN_MISSES:
+            KNOWN_SEEN.add((seed, name))
+        elif miss is not None:
+            misses.append(miss)
     if not misses:
         return None
     family = "-".join(map(str, problem.degrees))
@@ -374,12 +387,9 @@ def test_varied_tasks():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="2 of 1,000 tasks missed (2026-12-15, seventh pass): sqp 2, ipopt 0 (KNOWN_MISSES)",
-)
 def test_varied_tasks_1000():
+    """IPOPT misses none of the 1,000 tasks, the SQP only its known misses (and all of
+    them: a fixed one must leave the table)."""
     seeds = range(30_000, 31_000)
     try:
         run_tasks(seeds, _miss)
@@ -390,7 +400,9 @@ def test_varied_tasks_1000():
             with open(log, "a") as stream:
                 stream.write(f"binding at the SQP's answer, tasks per kind: {coverage}\n")
                 stream.write(f"above the reference by its tolerance only: {TOLERANCE_ONLY}\n")
+                stream.write(f"known misses met: {sorted(KNOWN_SEEN)}\n")
     assert all(coverage[kind] >= 10 for kind in coverage), coverage
+    assert KNOWN_SEEN == {key for key in KNOWN_MISSES if key[0] in TASKS_RUN}, KNOWN_SEEN
 
 
 #: The misses of the last 1,000-task run (2026-12-15, seventh pass of issue 12), kept
