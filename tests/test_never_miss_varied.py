@@ -427,8 +427,8 @@ def test_known_misses(seed, solver):
     assert miss is None, miss
 
 
-#: Tasks IPOPT missed with a key point on the joint range's end (0.022 % and 4.8e-7
-#: above; 2, 3 and 0 of 5 starts certified), whose generation the fix did not move.
+#: Tasks IPOPT missed with a key point on the joint range's end (0.99 % and 4.8e-7
+#: above), whose generation the fix did not move.
 #: Their angle slots next to that key point are now neutral (``knots_at_range_end`` in
 #: ``segment_nlp/build.py``); with the old slots both miss again.
 KEY_POINT_ON_RANGE_END = (30_425, 30_560)
