@@ -51,7 +51,8 @@ reference's 1e-9 of tolerance alone can be worth more than 1e-7 of time.
 - Second run: 9 misses, the SQP 3 and IPOPT 7, six of IPOPT's with a key point on the
   range's end (4.8e-7 to 1 % above). IPOPT's angle slots next to such a key point now
   take the neutral point (``knots_at_range_end`` in ``segment_nlp/build.py``).
-- This run (seventh pass of issue 12; 43:18 and 45:30 min on two processes): **2
+- This run (seventh pass of issue 12; 43:18 and 45:30 min on two processes, and
+  again as a passing test, 42:47 and 44:46 min): **2
   misses, both the SQP's**: a local optimum 17 % above that none of its five starts
   reaches (30065) and a stop 0.47 % above next to a fold of a range extremum (30456).
   29 tasks have a key point within 1e-6 of the range's width from its end (28 of them
