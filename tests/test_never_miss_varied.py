@@ -72,6 +72,7 @@ import math
 import os
 from dataclasses import replace
 from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -281,25 +282,44 @@ def binding(problem: SegmentTimeProblem, times_s) -> frozenset:
     return frozenset(active)
 
 
+class Judged(NamedTuple):
+    """A task, both default answers and what the reference searches found."""
+
+    problem: SegmentTimeProblem
+    results: dict
+    reference: float
+    seed: int
+    searched: np.ndarray  # IPOPT's search's point
+    swarm: object  # the improved PSO's result, the searches' shared start
+
+    def matched(self, answer_s) -> float:
+        """:func:`matched_reference` of ``answer_s`` over both answers and the searches."""
+        answers = [r.x for r in self.results.values() if r.success]
+        return matched_reference(
+            self.problem, self.seed, answer_s, [*answers, self.searched], self.swarm
+        )
+
+
 @lru_cache(maxsize=8)  # both solvers' known misses of one task share it
-def _judged(seed: int):
-    """(problem, {solver: result}, reference total, searched points) of task ``seed``.
+def _judged(seed: int) -> Judged:
+    """Task ``seed``, both default answers and the reference total.
 
     The reference unites two searches: the SQP's (``test_sqp_random_tasks``: the PSO's
     answer, then 23 SQP starts from it) and IPOPT's (``test_ipopt_random_tasks`` at the
     long runs' effort: 9 starts from the PSO's answer, the upper bounds, 6 random ones
-    and the cheapest of 4,096 scaled shapes), each point checked independently.
+    and the cheapest of 4,096 scaled shapes), each point checked independently. The
+    PSO runs once for both.
     """
     problem = varied_task(seed)
     results = {name: solve(problem, name, seed=seed) for name in ("sqp", "ipopt")}
     candidates = [r.x for r in results.values() if r.success]
-    searched = _ipopt_search(problem, seed)
-    reference = reference_total(problem, [*candidates, searched], seed)
-    return problem, results, reference, searched
-
-
-def _ipopt_search(problem, seed: int) -> np.ndarray:
     swarm = solve_pso(problem, variant="improved", seed=seed)
+    searched = _ipopt_search(problem, swarm, seed)
+    reference = reference_total(problem, [*candidates, searched], seed, swarm=swarm)
+    return Judged(problem, results, reference, seed, searched, swarm)
+
+
+def _ipopt_search(problem, swarm, seed: int) -> np.ndarray:
     start = [swarm.x] if np.all(np.isfinite(swarm.x)) else None
     return solve_ipopt(
         problem,
@@ -318,7 +338,8 @@ TOLERANCE_ONLY: dict[int, list[str]] = {}
 
 def _solver_miss(seed: int, name: str) -> str | None:
     """What went wrong for solver ``name`` on task ``seed``, or None."""
-    problem, results, reference, searched = _judged(seed)
+    judged = _judged(seed)
+    problem, results, reference = judged.problem, judged.results, judged.reference
     result = results[name]
     if result.success and not _certified_independently(problem, result.x):
         return f"{name}: certified x={result.x} fails the independent check"
@@ -328,8 +349,7 @@ def _solver_miss(seed: int, name: str) -> str | None:
         return f"{name}: {result.status.value} but reference {reference!r}"
     if result.fun <= reference * (1.0 + RELATIVE):
         return None
-    answers = [r.x for r in results.values() if r.success]
-    matched = matched_reference(problem, seed, result.x, [*answers, searched])
+    matched = judged.matched(result.x)
     if result.fun <= matched * (1.0 + RELATIVE):
         TOLERANCE_ONLY.setdefault(seed, []).append(f"{name} {result.fun / reference - 1:.1e}")
         return None
@@ -343,7 +363,7 @@ TASKS_RUN: set[int] = set()
 
 def _miss(seed: int) -> str | None:
     """What went wrong on task ``seed`` for either solver, or None (known misses aside)."""
-    problem, results, *_ = _judged(seed)
+    problem, results = _judged(seed)[:2]
     TASKS_RUN.add(seed)
     if results["sqp"].success:
         BINDING[seed] = binding(problem, results["sqp"].x)
@@ -437,7 +457,7 @@ KEY_POINT_ON_RANGE_END = (30_425, 30_560)
 
 @pytest.mark.parametrize("seed", KEY_POINT_ON_RANGE_END)
 def test_key_point_on_the_range_end(seed):
-    problem, results, reference, _ = _judged(seed)
+    problem, results, reference = _judged(seed)[:3]
     lower, upper = problem.geometry.joint_limits_rad
     gap = np.minimum(problem.knots_rad - lower, upper - problem.knots_rad).min()
     assert gap <= 1e-9 * (upper - lower)  # the kind of task this is about
@@ -451,13 +471,13 @@ def test_a_reference_on_the_tolerance_is_judged_at_equal_violation():
     certificate's 1e-9, and 3.8e-7 below IPOPT's (1.7e-16 outside): the range's large
     multiplier there turns the tolerance into time. Held to each answer's own violation
     the same search finds nothing more than 1e-7 below either solver."""
-    seed = 30_656
-    problem, results, reference, searched = _judged(seed)
-    candidates = [*(r.x for r in results.values()), searched]
+    judged = _judged(30_656)
+    problem, results = judged.problem, judged.results
+    matched = {}
     for name, result in results.items():
         assert result.success and _certified_independently(problem, result.x), name
-        matched = matched_reference(problem, seed, result.x, candidates)
-        assert result.fun <= matched * (1.0 + RELATIVE), (name, result.fun, matched)
-    strict = matched_reference(problem, seed, results["ipopt"].x, candidates)
+        matched[name] = judged.matched(result.x)
+        assert result.fun <= matched[name] * (1.0 + RELATIVE), (name, result.fun, matched)
     assert independent_violation(problem, results["ipopt"].x) <= MATCHED_FLOOR
-    assert reference < strict * (1.0 - RELATIVE)  # the tolerance bought that much time
+    # The tolerance bought that much time:
+    assert judged.reference < matched["ipopt"] * (1.0 - RELATIVE)

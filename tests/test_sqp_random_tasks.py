@@ -41,11 +41,14 @@ from delta_ocp.solvers.swarm import solve_pso
 STRONG_SQP = {"n_random_starts": 20, "n_scaled_samples": 4096}
 
 
-def reference_total(problem, candidates, seed: int, with_ipopt: bool = False) -> float:
-    """Best independently checked total over the candidates and the stronger search."""
+def reference_total(problem, candidates, seed: int, with_ipopt: bool = False, swarm=None) -> float:
+    """Best independently checked total over the candidates and the stronger search.
+
+    ``swarm``: the improved PSO's result at ``seed``, if the caller already has it.
+    """
     if with_ipopt:
         candidates = [*candidates, solve_ipopt(problem, seed=seed).x]
-    swarm = solve_pso(problem, variant="improved", seed=seed)
+    swarm = _improved_pso(problem, seed) if swarm is None else swarm
     pso_start = [swarm.x] if np.all(np.isfinite(swarm.x)) else []
     options = {**STRONG_SQP, "starts": tuple(map(tuple, pso_start)) or None}
     strong = solve(problem, "sqp", seed=seed + 100_000, options=options)
@@ -58,7 +61,12 @@ def reference_total(problem, candidates, seed: int, with_ipopt: bool = False) ->
 MATCHED_FLOOR = 1e-12
 
 
-def matched_reference(problem, seed: int, answer_s, candidates) -> float:
+def _improved_pso(problem, seed: int):
+    """The improved PSO at ``seed``: the searches' first point and start."""
+    return solve_pso(problem, variant="improved", seed=seed)
+
+
+def matched_reference(problem, seed: int, answer_s, candidates, swarm=None) -> float:
     """The reference's search again, held to the violation of ``answer_s`` (>= 1e-12).
 
     The reference counts points up to the certificate's 1e-9 outside a limit. Where a
@@ -69,11 +77,12 @@ def matched_reference(problem, seed: int, answer_s, candidates) -> float:
     1e-12 the same search ends 3.6e-10 above IPOPT's point. So an answer above the
     reference is judged again against the best point no more violating than itself
     among ``candidates`` (time vectors: the solvers' answers, other searches' points),
-    the PSO's answer, and the strong SQP search run with the answer's violation as its
-    tolerance. A miss is a miss under both judgements.
+    the PSO's answer (``swarm``, as for :func:`reference_total`), and the strong SQP
+    search run with the answer's violation as its tolerance. A miss is a miss under
+    both judgements.
     """
     level = max(independent_violation(problem, answer_s), MATCHED_FLOOR)
-    swarm = solve_pso(problem, variant="improved", seed=seed)
+    swarm = _improved_pso(problem, seed) if swarm is None else swarm
     starts = [tuple(swarm.x)] if np.all(np.isfinite(swarm.x)) else None
     strict = solve_peak_sqp(
         problem,
