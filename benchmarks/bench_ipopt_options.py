@@ -3,8 +3,10 @@
 Run: python benchmarks/bench_ipopt_options.py [--rounds 2] [--variant JSON ...]
 
 Each variant is a JSON object of nlpsol options added to ``IPOPT_OPTIONS`` (the cold
-and the warm solvers both get them), e.g. ``'{"ipopt.mu_oracle": "probing"}'``. The
-default variants are the ones measured in the seventh pass of issue 12. Every round
+and the warm solvers both get them), e.g. ``'{"ipopt.mu_oracle": "probing"}'``. A
+key prefixed ``warm.`` goes to the warm solver only (``WARM_START_OPTIONS``), e.g.
+``'{"warm.ipopt.mu_strategy": "monotone"}'``. The default variants are the ones
+measured in the seventh pass of issue 12. Every round
 runs the base and then each variant, each in a new Python process (the NLP is built
 with the options, so a process serves one variant), with CasADi's OpenBLAS on one
 thread as the tests and workers run it.
@@ -33,6 +35,9 @@ DEFAULT_VARIANTS = (
     {"ipopt.mumps_scaling": 0, "ipopt.mumps_permuting_scaling": 0},
 )
 
+#: Prefix of a variant's key that applies to the warm solver only (the exchange's re-solves).
+WARM_ONLY = "warm."
+
 GROUPS = ("paper", "random 4", "random 8", "random 16")
 
 
@@ -55,7 +60,11 @@ def child(options: dict) -> None:
     warnings.simplefilter("ignore")
     from delta_ocp.solvers.segment_nlp import build
 
-    build.IPOPT_OPTIONS.update(options)
+    for key, value in options.items():
+        if key.startswith(WARM_ONLY):
+            build.WARM_START_OPTIONS[key.removeprefix(WARM_ONLY)] = value
+        else:
+            build.IPOPT_OPTIONS[key] = value
     from delta_ocp.solvers.segment_nlp.solve import solve_ipopt
 
     rows = []
