@@ -53,6 +53,7 @@ __all__ = [
     "build_segment_time_nlp",
     "cached_segment_time_nlp",
     "cold_and_warm_solvers",
+    "critical_slots",
     "knots_at_range_end",
 ]
 
@@ -234,27 +235,41 @@ class SegmentTimeNLP:
     def slot_values(self, coefficients: np.ndarray, knots_at_range_end=None) -> np.ndarray:
         """Return the slots (n_slots,) for padded normalised coefficients (n, D + 1, J).
 
-        Each slot is the real part of one root of p_k^(r+1); roots whose real part is
-        outside (0, 1) get a neutral interior point (any s in [0, 1] is a valid point).
-        ``knots_at_range_end`` (n + 1, J) of bool marks the key points on a joint-range
-        end (:func:`knots_at_range_end`): an angle slot within ``KNOT_EDGE`` of such a
-        knot gets the neutral point too (see there).
+        See :func:`critical_slots`; the neutral point is the middle of the first grid
+        interval.
         """
         neutral = 0.5 / (self.grid.size - 1)
-        values = []
-        for segment, order, _count in self.slot_counts:
-            degree = self.degrees[segment]
-            powers_last = coefficients[segment, : degree + 1].T  # (J, degree + 1)
-            slope = derivative(powers_last, order + 1)  # (J, count + 1)
-            roots = companion_roots(slope)  # (J, count)
-            real = np.real(roots)
-            inside = (real > 0.0) & (real < 1.0) & np.isfinite(real)
-            if order == ANGLE_ORDER and knots_at_range_end is not None:
-                start, end = knots_at_range_end[segment], knots_at_range_end[segment + 1]
-                inside &= ~(start[:, None] & (real < KNOT_EDGE))
-                inside &= ~(end[:, None] & (real > 1.0 - KNOT_EDGE))
-            values.append(np.where(inside, real, neutral).ravel())
-        return np.concatenate(values) if values else np.zeros(0)
+        return critical_slots(
+            self.degrees, self.slot_counts, coefficients, neutral, knots_at_range_end
+        )
+
+
+def critical_slots(
+    degrees, slot_counts, coefficients: np.ndarray, neutral: float, knots_at_range_end=None
+) -> np.ndarray:
+    """Return the slots, in ``slot_counts`` order, for padded coefficients (n, D + 1, J).
+
+    Each slot is the real part of one root of p_k^(r+1) (``slot_counts`` lists
+    (segment, order, count)); roots whose real part is outside (0, 1) get the
+    ``neutral`` interior point (any s in [0, 1] is a valid point).
+    ``knots_at_range_end`` (n + 1, J) of bool marks the key points on a joint-range
+    end (:func:`knots_at_range_end`): an angle slot within ``KNOT_EDGE`` of such a
+    knot gets the neutral point too (see there).
+    """
+    values = []
+    for segment, order, _count in slot_counts:
+        degree = degrees[segment]
+        powers_last = coefficients[segment, : degree + 1].T  # (J, degree + 1)
+        slope = derivative(powers_last, order + 1)  # (J, count + 1)
+        roots = companion_roots(slope)  # (J, count)
+        real = np.real(roots)
+        inside = (real > 0.0) & (real < 1.0) & np.isfinite(real)
+        if order == ANGLE_ORDER and knots_at_range_end is not None:
+            start, end = knots_at_range_end[segment], knots_at_range_end[segment + 1]
+            inside &= ~(start[:, None] & (real < KNOT_EDGE))
+            inside &= ~(end[:, None] & (real > 1.0 - KNOT_EDGE))
+        values.append(np.where(inside, real, neutral).ravel())
+    return np.concatenate(values) if values else np.zeros(0)
 
 
 #: A key point this close to a joint-range end, relative to the range's width, is on it.

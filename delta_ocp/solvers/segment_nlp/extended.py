@@ -32,9 +32,14 @@ import numpy as np
 
 from ...robot.geometry import DeltaGeometry
 from ...robot.kinematics_symbolic import build_fk_function, build_ik_function
-from ...trajectory.polynomial import companion_roots, derivative
 from ...trajectory.spline_system import condition_rows, symbolic_condition_residual
-from .build import ANGLE_ORDER, _grid_points, _row_value, cold_and_warm_solvers
+from .build import (
+    ANGLE_ORDER,
+    _grid_points,
+    _row_value,
+    cold_and_warm_solvers,
+    critical_slots,
+)
 
 __all__ = ["ExtendedNLP", "ExtendedShape", "cached_extended_nlp"]
 
@@ -172,16 +177,13 @@ class ExtendedNLP:
         return out
 
     def slot_values(self, padded) -> np.ndarray:
-        """Real parts of the roots of p_k^(r+1) inside (0, 1) (else a neutral point)."""
+        """The slots of :func:`.build.critical_slots` (no key point judged on a range end).
+
+        The moved key points are decision variables here, so their angle rows are not
+        fixed by the path; the range-end rule of the plain NLP has no failing case here.
+        """
         neutral = 0.5 / self.shape.n_grid_intervals
-        values = []
-        for segment, order, _count in self.slot_counts:
-            degree = self.shape.degrees[segment]
-            slope = derivative(padded[segment, : degree + 1].T, order + 1)
-            real = np.real(companion_roots(slope))
-            inside = (real > 0.0) & (real < 1.0) & np.isfinite(real)
-            values.append(np.where(inside, real, neutral).ravel())
-        return np.concatenate(values) if values else np.zeros(0)
+        return critical_slots(self.shape.degrees, self.slot_counts, padded, neutral)
 
 
 def _polynomial_at(coeffs, s):
