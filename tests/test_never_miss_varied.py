@@ -407,11 +407,17 @@ def test_varied_tasks():
     assert all(coverage[kind] >= 1 for kind in ("range", "a", "j", "lower", "upper")), coverage
 
 
+#: First seeds of the slow run's blocks of 1,000 tasks: the seventh pass ran the first,
+#: the eighth the second (``-k "varied_tasks_1000 and 31000"`` runs that block alone).
+SLOW_BLOCKS = (30_000, 31_000)
+
+
 @pytest.mark.slow
-def test_varied_tasks_1000():
+@pytest.mark.parametrize("first_seed", SLOW_BLOCKS)
+def test_varied_tasks_1000(first_seed):
     """IPOPT misses none of the 1,000 tasks, the SQP only its known misses (and all of
     them: a fixed one must leave the table)."""
-    seeds = range(30_000, 31_000)
+    seeds = range(first_seed, first_seed + 1_000)
     try:
         run_tasks(seeds, _miss)
     finally:  # the coverage of the tasks run, misses or not
