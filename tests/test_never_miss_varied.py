@@ -37,7 +37,8 @@ on a task the reference solves, or a total more than ``RELATIVE`` above the refe
 (``test_sqp_random_tasks.matched_reference``): near a degenerate constraint the
 reference's 1e-9 of tolerance alone can be worth more than 1e-7 of time.
 
-``pytest -m slow -k varied_tasks_1000`` runs 1,000 tasks (seeds 30000-30999);
+``pytest -m slow -k varied_tasks_1000`` runs two blocks of 1,000 tasks (seeds
+30000-30999 and 31000-31999; ``-k "varied_tasks_1000 and 31000"`` one of them);
 ``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
 ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
@@ -54,7 +55,12 @@ reference's 1e-9 of tolerance alone can be worth more than 1e-7 of time.
 - This run (seventh pass of issue 12; 43:18 and 45:30 min on two processes, and
   again as a passing test, 42:47 and 44:46 min): **2
   misses, both the SQP's**: a local optimum 17 % above that none of its five starts
-  reaches (30065) and a stop 0.47 % above next to a fold of a range extremum (30456).
+  reaches (30065) and another 0.47 % above (30456). At 30456's point the three binding
+  range extrema are not degenerate (|q''| there is 0.56-0.93 of its largest on the
+  segment, eighth pass), and no step of at most 1e-4 s keeping the near-active rows to
+  first order lowers the total by more than 1e-9 s (an LP on the SQP's gradients):
+  IPOPT, started there, reaches the better point along a curved path (the straight
+  one is infeasible in between: the checker's max_violation up to 5.1e-5).
   29 tasks have a key point within 1e-6 of the range's width from its end (28 of them
   to rounding); none missed. Above the reference by its tolerance only (not misses):
   30656 (SQP 1.9e-7, IPOPT 3.8e-7) and 30748 (both 1.2e-7). Binding at the SQP's
@@ -437,7 +443,7 @@ def test_varied_tasks_1000(first_seed):
 #: this table is updated).
 KNOWN_MISSES = {
     (30_065, "sqp"): "a local optimum 17 % above from all 5 starts (8 random starts find it)",
-    (30_456, "sqp"): "stuck at a first-order point where a range extremum is about to fold",
+    (30_456, "sqp"): "a local optimum 0.47 % above (3 runs end there, 1 uncertified)",
 }
 
 
