@@ -116,7 +116,11 @@ def cold_and_warm_solvers(name: str, nlp: dict):
     functions, so the same numbers; its construction is about 3x cheaper).
     """
     cold = ca.nlpsol(name, "ipopt", nlp, dict(IPOPT_OPTIONS))
-    derivatives = {key: cold.get_function(fn) for key, fn in _DERIVATIVE_OPTIONS.items()}
+    derivatives = {  # no Hessian with IPOPT's limited-memory approximation
+        key: cold.get_function(fn)
+        for key, fn in _DERIVATIVE_OPTIONS.items()
+        if cold.has_function(fn)
+    }
     warm = ca.nlpsol(
         f"{name}_warm", "ipopt", nlp, {**IPOPT_OPTIONS, **WARM_START_OPTIONS, **derivatives}
     )
