@@ -48,6 +48,7 @@ __all__ = [
     "DEFAULT_GRID_INTERVALS",
     "DEFAULT_SLOT_LAYERS",
     "IPOPT_OPTIONS",
+    "RANGE_END_OPTIONS",
     "WARM_START_OPTIONS",
     "SegmentTimeNLP",
     "build_segment_time_nlp",
@@ -103,26 +104,44 @@ WARM_START_OPTIONS: dict = {
 }
 
 
+#: Added for a task with a key point on a joint-range end (:func:`knots_at_range_end`).
+#: There the feasible set can have no interior: an interior key point on the range's end
+#: forces that joint to stop there (arriving at the bound from below with any speed
+#: overshoots it on the other side), and a segment between two such key points can be
+#: held on the bound, so its angle rows are met with equality by every feasible point.
+#: With the rows' bounds exact (``bound_relax_factor`` 0), IPOPT's slacks have no room:
+#: on varied task 31122 every start stalled (iteration cap, failed restoration) and the
+#: best certified 0.33 % above the optimum. Relaxed by 1e-10 of each bound, the scaled
+#: start reaches the optimum; any excess is the certificate's to judge. Tasks without
+#: such a key point keep the exact bounds (their NLPs, and answers, are unchanged).
+RANGE_END_OPTIONS: dict = {"ipopt.bound_relax_factor": 1e-10}
+
+
 #: The derivative functions an IPOPT nlpsol generates, by the option that accepts them.
 _DERIVATIVE_OPTIONS = {"grad_f": "nlp_grad_f", "jac_g": "nlp_jac_g", "hess_lag": "nlp_hess_l"}
 
 
-def cold_and_warm_solvers(name: str, nlp: dict):
+def cold_and_warm_solvers(name: str, nlp: dict, extra_options: dict | None = None):
     """Return IPOPT nlpsols (cold, warm) for one NLP, the warm one reusing the derivatives.
 
     Generating the gradient, the constraint Jacobian and the Hessian of the Lagrangian is
     most of an nlpsol's construction; the warm solver differs only in IPOPT options, so
     it is handed the cold solver's functions instead of deriving them again (the same
     functions, so the same numbers; its construction is about 3x cheaper).
+    ``extra_options`` go to both (e.g. :data:`RANGE_END_OPTIONS`).
     """
-    cold = ca.nlpsol(name, "ipopt", nlp, dict(IPOPT_OPTIONS))
+    extra = dict(extra_options or {})
+    cold = ca.nlpsol(name, "ipopt", nlp, {**IPOPT_OPTIONS, **extra})
     derivatives = {  # no Hessian with IPOPT's limited-memory approximation
         key: cold.get_function(fn)
         for key, fn in _DERIVATIVE_OPTIONS.items()
         if cold.has_function(fn)
     }
     warm = ca.nlpsol(
-        f"{name}_warm", "ipopt", nlp, {**IPOPT_OPTIONS, **WARM_START_OPTIONS, **derivatives}
+        f"{name}_warm",
+        "ipopt",
+        nlp,
+        {**IPOPT_OPTIONS, **extra, **WARM_START_OPTIONS, **derivatives},
     )
     return cold, warm
 
@@ -421,6 +440,7 @@ def build_segment_time_nlp(
     n_grid_intervals: int = DEFAULT_GRID_INTERVALS,
     n_slot_layers: int = DEFAULT_SLOT_LAYERS,
     slot_correction: bool = True,
+    relaxed_bounds: bool = False,
 ) -> SegmentTimeNLP:
     """Return a freshly built :class:`SegmentTimeNLP` (IPOPT, exact Hessian).
 
@@ -434,6 +454,8 @@ def build_segment_time_nlp(
     n_slot_layers : int, >= 1, how many rounds of critical points can stay constrained
     slot_correction : bool, evaluate slot rows at :func:`_corrected_point` (True) or at
         the slot itself (False, the first-order exchange)
+    relaxed_bounds : bool, IPOPT with :data:`RANGE_END_OPTIONS` (for a task with a key
+        point on a joint-range end)
     """
     start = time.perf_counter()
     structure = spline_structure(tuple(degrees))
@@ -481,7 +503,8 @@ def build_segment_time_nlp(
     x = ca.vertcat(times, ca.vec(coeffs))
     p = ca.vertcat(ca.vec(knots), *(sym for layer in slot_symbols for sym in layer))
     nlp = {"x": x, "p": p, "f": ca.sum1(times), "g": ca.vertcat(equalities, *rows.expressions)}
-    cold_solver, warm_solver = cold_and_warm_solvers("segment_time_nlp", nlp)
+    extra = RANGE_END_OPTIONS if relaxed_bounds else {}
+    cold_solver, warm_solver = cold_and_warm_solvers("segment_time_nlp", nlp, extra)
     built = SegmentTimeNLP(
         degrees=degrees,
         active_orders=active_orders,
@@ -496,7 +519,10 @@ def build_segment_time_nlp(
         slot_counts=tuple(slot_counts),
         n_slot_layers=layers,
         build_time_s=time.perf_counter() - start,
-        options={"cold": dict(IPOPT_OPTIONS), "warm": {**IPOPT_OPTIONS, **WARM_START_OPTIONS}},
+        options={
+            "cold": {**IPOPT_OPTIONS, **extra},
+            "warm": {**IPOPT_OPTIONS, **extra, **WARM_START_OPTIONS},
+        },
         slot_correction=bool(slot_correction),
     )
     logger.debug(
@@ -518,8 +544,15 @@ def cached_segment_time_nlp(
     n_grid_intervals: int = DEFAULT_GRID_INTERVALS,
     n_slot_layers: int = DEFAULT_SLOT_LAYERS,
     slot_correction: bool = True,
+    relaxed_bounds: bool = False,
 ) -> SegmentTimeNLP:
     """Return the built NLP for this shape, building it on first use only."""
     return build_segment_time_nlp(
-        degrees, active_orders, n_joints, n_grid_intervals, n_slot_layers, slot_correction
+        degrees,
+        active_orders,
+        n_joints,
+        n_grid_intervals,
+        n_slot_layers,
+        slot_correction,
+        relaxed_bounds,
     )

@@ -213,6 +213,8 @@ class _LayeredNLPs:
             int(options.n_grid_intervals),
         )
         self.slot_correction = bool(options.slot_correction)
+        on_end = knots_at_range_end(problem.knots_rad, problem.geometry.joint_limits_rad)
+        self.relaxed_bounds = bool(on_end.any())  # see build.RANGE_END_OPTIONS
         self.max_layers = int(options.n_slot_layers)
         self.built: dict[int, SegmentTimeNLP] = {}
         self.build_time_s = 0.0
@@ -226,7 +228,7 @@ class _LayeredNLPs:
             misses = cached_segment_time_nlp.cache_info().misses
             start = time.perf_counter()
             self.built[capacity] = cached_segment_time_nlp(
-                *self.key, capacity, self.slot_correction
+                *self.key, capacity, self.slot_correction, self.relaxed_bounds
             )
             if cached_segment_time_nlp.cache_info().misses > misses:
                 self.build_time_s += time.perf_counter() - start
