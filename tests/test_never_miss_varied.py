@@ -460,11 +460,14 @@ def test_known_misses(seed, solver):
     assert miss is None, miss
 
 
-#: Tasks IPOPT missed with a key point on the joint range's end (0.99 % and 4.8e-7
-#: above), whose generation the fix did not move.
-#: Their angle slots next to that key point are now neutral (``knots_at_range_end`` in
-#: ``segment_nlp/build.py``); with the old slots both miss again.
-KEY_POINT_ON_RANGE_END = (30_425, 30_560)
+#: Tasks IPOPT missed with a key point on the joint range's end, whose generation the
+#: fixes did not move. 30425 and 30560 (0.99 % and 4.8e-7 above): their angle slots
+#: next to that key point are now neutral (``knots_at_range_end`` in
+#: ``segment_nlp/build.py``); with the old slots both miss again. 31122 (0.33 % above,
+#: every start stalled; joint 3 on the range's end at the last two key points, so its
+#: last segment is held on the bound): its bounds are now relaxed by 1e-10
+#: (``RANGE_END_OPTIONS``); with exact bounds it misses again.
+KEY_POINT_ON_RANGE_END = (30_425, 30_560, 31_122)
 
 
 @pytest.mark.parametrize("seed", KEY_POINT_ON_RANGE_END)

@@ -9,6 +9,8 @@ written out in NumPy. The equality rows must vanish at the spline's coefficients
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import numpy.polynomial.polynomial as P
 import pytest
@@ -16,6 +18,7 @@ import pytest
 from delta_ocp.solvers.segment_nlp.build import (
     ANGLE_ORDER,
     KNOT_EDGE,
+    RANGE_END_OPTIONS,
     SLOT_WINDOW,
     _grid_points,
     build_segment_time_nlp,
@@ -126,3 +129,24 @@ def test_angle_slots_next_to_a_key_point_on_the_range_end_are_neutral():
     assert sorted(both[:3]) == pytest.approx(sorted([neutral, 0.4, neutral]), abs=1e-12)
     assert np.array_equal(both[3:6], plain[3:6])  # joint 1 unmarked
     assert np.array_equal(nlp.slot_values(coefficients, np.zeros((4, 2), bool)), plain)
+
+
+def test_only_a_task_with_a_key_point_on_a_range_end_gets_relaxed_bounds():
+    """The paper task as it is (key points inside the range) keeps IPOPT's exact bounds;
+    with the range's upper end moved onto its highest key point it is solved on NLPs
+    built with RANGE_END_OPTIONS (cold and warm)."""
+    from delta_ocp.problem import paper_problem
+    from delta_ocp.solvers.segment_nlp.solve import IpoptOptions, _LayeredNLPs
+
+    inside = paper_problem()
+    nlps = _LayeredNLPs(inside, IpoptOptions())
+    assert not nlps.relaxed_bounds
+    assert nlps(1).options["cold"]["ipopt.bound_relax_factor"] == 0.0
+    lower, _ = inside.geometry.joint_limits_rad
+    top = float(inside.knots_rad.max())
+    on_end = replace(inside, geometry=replace(inside.geometry, joint_limits_rad=(lower, top)))
+    nlps = _LayeredNLPs(on_end, IpoptOptions())
+    assert nlps.relaxed_bounds
+    for kind in ("cold", "warm"):
+        relax = nlps(1).options[kind]["ipopt.bound_relax_factor"]
+        assert relax == RANGE_END_OPTIONS["ipopt.bound_relax_factor"] > 0.0
