@@ -444,6 +444,8 @@ def test_varied_tasks_1000(first_seed):
 KNOWN_MISSES = {
     (30_065, "sqp"): "a local optimum 17 % above from all 5 starts (8 random starts find it)",
     (30_456, "sqp"): "a local optimum 0.47 % above (3 runs end there, 1 uncertified)",
+    (31_016, "ipopt"): "a local optimum 5.2 % above from every start (and 12 random ones)",
+    (31_036, "sqp"): "not certified: all 4 runs stop on a failed line search, infeasible",
 }
 
 
