@@ -467,9 +467,10 @@ def test_known_misses(seed, solver):
 #: next to that key point are now neutral (``knots_at_range_end`` in
 #: ``segment_nlp/build.py``); with the old slots both miss again. 31122 (0.33 % above,
 #: every start stalled; joint 3 on the range's end at the last two key points, so its
-#: last segment is held on the bound): its bounds are now relaxed by 1e-10
-#: (``RANGE_END_OPTIONS``); with exact bounds it misses again.
-KEY_POINT_ON_RANGE_END = (30_425, 30_560, 31_122)
+#: last segment is held on the bound) and 31750 (7.4e-4 above; joint 2 on the range's
+#: end at the last three key points): their bounds are now relaxed by 1e-10
+#: (``RANGE_END_OPTIONS``); with exact bounds both miss again.
+KEY_POINT_ON_RANGE_END = (30_425, 30_560, 31_122, 31_750)
 
 
 @pytest.mark.parametrize("seed", KEY_POINT_ON_RANGE_END)
