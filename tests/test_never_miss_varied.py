@@ -42,7 +42,7 @@ reference's 1e-9 of tolerance alone can be worth more than 1e-7 of time.
 ``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
 ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
-**IPOPT never missed here; the SQP missed 2 in 1,000.** History of the runs:
+**In 2,000 tasks IPOPT missed 1 and the SQP 4.** History of the runs:
 
 - First run (the loose solves then the SQP's, so a few tasks differ): 10 misses, the
   SQP 8 and IPOPT 4. 32 of its tasks had a key point on the joint range's end (within
@@ -52,7 +52,7 @@ reference's 1e-9 of tolerance alone can be worth more than 1e-7 of time.
 - Second run: 9 misses, the SQP 3 and IPOPT 7, six of IPOPT's with a key point on the
   range's end (4.8e-7 to 1 % above). IPOPT's angle slots next to such a key point now
   take the neutral point (``knots_at_range_end`` in ``segment_nlp/build.py``).
-- This run (seventh pass of issue 12; 43:18 and 45:30 min on two processes, and
+- Third run, seeds 30000-30999 (seventh pass of issue 12; 43:18 and 45:30 min on two processes, and
   again as a passing test, 42:47 and 44:46 min): **2
   misses, both the SQP's**: a local optimum 17 % above that none of its five starts
   reaches (30065) and another 0.47 % above (30456). At 30456's point the three binding
@@ -66,10 +66,29 @@ reference's 1e-9 of tolerance alone can be worth more than 1e-7 of time.
   30656 (SQP 1.9e-7, IPOPT 3.8e-7) and 30748 (both 1.2e-7). Binding at the SQP's
   answers, tasks per kind: joint range 301, velocity 720, acceleration 210, jerk 178,
   raised lower bound 384, cut upper bound 311.
+- Fresh seeds 31000-31999 (eighth pass; 45:57 and about 51 min on two processes, with
+  other work beside them), on the code before the next fix: 5 misses, IPOPT 3 and the
+  SQP 2. Two of IPOPT's had key points on the range's end where the feasible set has
+  no interior (31122: the last segment of joint 3 held on the bound between two such
+  key points, every start stalled, 0.33 % above; 31750: 7.4e-4 above). Such tasks are
+  now solved with IPOPT's bounds relaxed by 1e-10 (``RANGE_END_OPTIONS`` in
+  ``segment_nlp/build.py``). The fix changes only tasks with a key point within 1e-6
+  of the range's width from its end (their NLPs are built apart; a task without one
+  was also generated without one), so only those were judged again on the fixed code:
+  the 29 of the first block and the 40 of this one. None missed, but 31087 (the SQP,
+  2.8e-7 above the search held to its own violation; its generation moved with the
+  fix). Left, with the fix: IPOPT 31016 (a local optimum 5.2 % above from every start,
+  also from 12 random starts, 4,096 scaled shapes, the rate shape, the lower bounds and
+  the PSO's answer; started at the SQP's point, IPOPT stays there), the SQP 31036 (all
+  four runs stop infeasible on a failed line search; IPOPT certifies one start) and
+  31087. Above the reference by its tolerance only: 31106 (SQP 2.1e-7, IPOPT 2.4e-7),
+  31490 (IPOPT 1.4e-7), 31649 (SQP 1.5e-7). Binding at the SQP's answers (the run
+  before the fix): joint range 266, velocity 704, acceleration 222, jerk 179, raised
+  lower bound 407, cut upper bound 302.
 
-The slow test passes when IPOPT misses none and the SQP exactly its known misses
-(``KNOWN_MISSES``); ``test_known_misses`` keeps both in the default run as strict
-expected failures.
+The slow test passes when both solvers miss exactly their known misses
+(``KNOWN_MISSES``, all of them: a fixed one must leave the table);
+``test_known_misses`` keeps them in the default run as strict expected failures.
 """
 
 from __future__ import annotations
@@ -421,8 +440,8 @@ SLOW_BLOCKS = (30_000, 31_000)
 @pytest.mark.slow
 @pytest.mark.parametrize("first_seed", SLOW_BLOCKS)
 def test_varied_tasks_1000(first_seed):
-    """IPOPT misses none of the 1,000 tasks, the SQP only its known misses (and all of
-    them: a fixed one must leave the table)."""
+    """Each solver misses only its known misses among the 1,000 tasks (and all of them:
+    a fixed one must leave the table)."""
     seeds = range(first_seed, first_seed + 1_000)
     try:
         run_tasks(seeds, _miss)
@@ -438,7 +457,7 @@ def test_varied_tasks_1000(first_seed):
     assert KNOWN_SEEN == {key for key in KNOWN_MISSES if key[0] in TASKS_RUN}, KNOWN_SEEN
 
 
-#: The misses of the last 1,000-task run (2026-12-15, seventh pass of issue 12), kept
+#: The misses of the slow run's two blocks (seventh and eighth passes of issue 12), kept
 #: as strict expected failures (a fix turns them into passes, which fails the run until
 #: this table is updated).
 KNOWN_MISSES = {
@@ -446,6 +465,7 @@ KNOWN_MISSES = {
     (30_456, "sqp"): "a local optimum 0.47 % above (3 runs end there, 1 uncertified)",
     (31_016, "ipopt"): "a local optimum 5.2 % above from every start (and 12 random ones)",
     (31_036, "sqp"): "not certified: all 4 runs stop on a failed line search, infeasible",
+    (31_087, "sqp"): "2.8e-7 above the search at its own violation (key points on a range end)",
 }
 
 
