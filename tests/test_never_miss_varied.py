@@ -433,8 +433,8 @@ def test_varied_tasks():
 
 
 #: First seeds of the slow run's blocks of 1,000 tasks: the seventh pass ran the first,
-#: the eighth the second (``-k "varied_tasks_1000 and 31000"`` runs that block alone).
-SLOW_BLOCKS = (30_000, 31_000)
+#: the eighth the second and third (``-k "varied_tasks_1000 and 31000"`` runs one alone).
+SLOW_BLOCKS = (30_000, 31_000, 32_000)
 
 
 @pytest.mark.slow
