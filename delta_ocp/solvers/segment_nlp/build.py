@@ -312,7 +312,8 @@ def knots_at_range_end(knots_rad: np.ndarray, joint_limits_rad) -> np.ndarray:
     certified up to 1 % above the optimum. Such slots get the neutral point instead,
     still a valid point, so the NLP stays a relaxation. The overshoot left free within
     KNOT_EDGE of the knot is O(KNOT_EDGE^2) of the angle's curvature, far below the
-    certificate's tolerance, which judges it anyway. Every other task is unchanged.
+    certificate's tolerance, which judges it anyway. A task with such a knot is also
+    solved with :data:`RANGE_END_OPTIONS`. Every other task is unchanged.
     """
     lower, upper = (float(v) for v in joint_limits_rad)
     margin = KNOT_AT_RANGE_END_REL * (upper - lower)
