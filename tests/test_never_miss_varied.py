@@ -462,9 +462,7 @@ def test_varied_tasks_1000(first_seed):
 #: this table is updated).
 KNOWN_MISSES = {
     (30_065, "sqp"): "a local optimum 17 % above from all 5 starts (8 random starts find it)",
-    (30_456, "sqp"): "a local optimum 0.47 % above (3 runs end there, 1 uncertified)",
     (31_016, "ipopt"): "a local optimum 5.2 % above from every start (and 12 random ones)",
-    (31_036, "sqp"): "not certified: all 4 runs stop on a failed line search, infeasible",
     (31_087, "sqp"): "2.8e-7 above the search at its own violation (key points on a range end)",
 }
 
@@ -519,3 +517,19 @@ def test_a_reference_on_the_tolerance_is_judged_at_equal_violation():
     assert independent_violation(problem, results["ipopt"].x) <= MATCHED_FLOOR
     # The tolerance bought that much time:
     assert judged.reference < matched["ipopt"] * (1.0 - RELATIVE)
+
+
+#: Tasks the SQP missed until a run stopped outside on its line search ran again.
+#: 31036: every run stopped so (the least violating point 1.4e-6 outside), and the SQP
+#: certified nothing. 30456: three runs ended on a local optimum 0.47 % above, and the
+#: fourth stopped so; run again it reaches the better one.
+STALLED_RUNS = (30_456, 31_036)
+
+
+@pytest.mark.parametrize("seed", STALLED_RUNS)
+def test_stalled_sqp_runs_restart(seed):
+    """A run the line search stops outside runs again from its least violating point
+    with a fresh model (``peak_sqp/solve.py``, ``_restarts``)."""
+    judged = _judged(seed)
+    assert judged.results["sqp"].info["restarts"], "no run was restarted"
+    assert _solver_miss(seed, "sqp") is None

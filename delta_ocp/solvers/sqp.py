@@ -75,12 +75,14 @@ def solve(problem: SegmentTimeProblem, options: SQPOptions, seed: int) -> RawSol
         f"{verdict} by the exact checker ({int(np.sum(np.isfinite(result.outcome_total_s)))} "
         f"of {len(result.runs)} starts certified); stops: "
         + ", ".join(sorted({run.reason for run in result.runs}))
+        + (f"; {len(result.restarts)} restarted" if result.restarts else "")
     )
     info = {
         "n_starts": len(result.runs),
         "iterations": [run.iterations for run in result.runs],
         "linearisations": [run.linearisations for run in result.runs],
         "stop_reasons": [run.reason for run in result.runs],
+        "restarts": {int(i): run.reason for i, run in result.restarts.items()},
     }
     history = {"start_s": result.start_s, "outcome_total_s": result.outcome_total_s}
     return RawSolution.from_segment_times(

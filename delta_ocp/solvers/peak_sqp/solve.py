@@ -11,7 +11,7 @@ A start the checker already passes counts as an answer too.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -35,8 +35,10 @@ class PeakSQPResult:
     violation : float, the checker's max_violation at ``times_s``
     start_s : ndarray (k, n), the starts
     runs : list of LocalRun, one per start
-    outcome_total_s : ndarray (k,), each start's certified total (NaN if none)
+    outcome_total_s : ndarray (k,), each start's certified total, its restart's
+        included (NaN if none)
     wall_time_s : float
+    restarts : dict of start index -> LocalRun, the runs restarted (:func:`_restarts`)
     """
 
     times_s: np.ndarray
@@ -46,14 +48,15 @@ class PeakSQPResult:
     runs: list
     outcome_total_s: np.ndarray
     wall_time_s: float
+    restarts: dict = field(default_factory=dict)
 
     @property
     def iterations(self) -> int:
-        return sum(run.iterations for run in self.runs)
+        return sum(run.iterations for run in [*self.runs, *self.restarts.values()])
 
     @property
     def linearisations(self) -> int:
-        return sum(run.linearisations for run in self.runs)
+        return sum(run.linearisations for run in [*self.runs, *self.restarts.values()])
 
 
 def solve_peak_sqp(
@@ -82,19 +85,24 @@ def solve_peak_sqp(
     )
     model = PeakModel(problem)
     runs = run_lockstep(model, rows, tolerance=tolerance, max_iterations=max_iterations)
-    ends = np.array([run.times_s for run in runs])
+    restarts = _restarts(model, runs, tolerance=tolerance, max_iterations=max_iterations)
+    owners = [*range(len(runs)), *restarts]  # the start of each end point
+    ends = np.array([run.times_s for run in [*runs, *restarts.values()]])
     # The checker's, for all runs in one call.
     end_violation = problem.evaluate(ends, unlimited_peaks=False).check.max_violation
     candidates = [
         _certified_point(problem, times, v, tolerance)
         for times, v in zip(ends, end_violation, strict=True)
     ]
+    totals = np.full(len(runs), np.nan)
+    for owner, (times, ok) in zip(owners, candidates, strict=True):
+        if ok:
+            totals[owner] = np.fmin(totals[owner], times.sum())
     clipped = np.clip(rows, *problem.time_bounds_s)
     start_violation = problem.evaluate(clipped, unlimited_peaks=False).check.max_violation
     candidates += [
         (times, True) for times, v in zip(clipped, start_violation, strict=True) if v <= tolerance
     ]
-    totals = np.array([t.sum() if ok else np.nan for t, ok in candidates[: len(runs)]])
     certified = [times for times, ok in candidates if ok]
     if certified:
         best = min(certified, key=lambda t: float(t.sum()))
@@ -108,7 +116,26 @@ def solve_peak_sqp(
         runs=runs,
         outcome_total_s=totals,
         wall_time_s=time.perf_counter() - wall_start,
+        restarts=restarts,
     )
+
+
+def _restarts(model: PeakModel, runs: list, *, tolerance: float, max_iterations: int) -> dict:
+    """Run again, with a fresh model, every run whose line search stopped it outside.
+
+    A run's BFGS Hessian and penalty are built along its path; where they no longer fit
+    (varied task 31036: all four runs stopped so, the least violating point 1.4e-6
+    outside), a new run from that point (identity Hessian, penalty 1) converged to the
+    optimum in 8 iterations. Returns {start index: the new run}. Its end is one more
+    candidate: the first run's end stays one, so no answer gets worse.
+    """
+    stalled = [i for i, run in enumerate(runs) if run.reason == "line search"]
+    stalled = [i for i in stalled if runs[i].violation > tolerance]
+    if not stalled:
+        return {}
+    points = np.array([runs[i].times_s for i in stalled])
+    again = run_lockstep(model, points, tolerance=tolerance, max_iterations=max_iterations)
+    return dict(zip(stalled, again, strict=True))
 
 
 def _violation(problem: SegmentTimeProblem, times: np.ndarray) -> float:
