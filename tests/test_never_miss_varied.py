@@ -42,7 +42,7 @@ reference's 1e-9 of tolerance alone can be worth more than 1e-7 of time.
 ``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
 ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
-**In 2,000 tasks IPOPT missed 1 and the SQP 4.** History of the runs:
+**In 3,000 tasks IPOPT missed 2 and the SQP 5.** History of the runs:
 
 - First run (the loose solves then the SQP's, so a few tasks differ): 10 misses, the
   SQP 8 and IPOPT 4. 32 of its tasks had a key point on the joint range's end (within
@@ -85,6 +85,20 @@ reference's 1e-9 of tolerance alone can be worth more than 1e-7 of time.
   31490 (IPOPT 1.4e-7), 31649 (SQP 1.5e-7). Binding at the SQP's answers (the run
   before the fix): joint range 266, velocity 704, acceleration 222, jerk 179, raised
   lower bound 407, cut upper bound 302.
+  The SQP now runs a run its line search stops outside once more from its least
+  violating point with a fresh model (``peak_sqp/solve.py``, ``_restarts``): that
+  certifies 31036 and lifts 30456 (its fourth run had stalled) onto the better
+  optimum. The new end is one more candidate, so no SQP answer gets worse, and the
+  SQP's other verdicts stand.
+- Fresh seeds 32000-32999 (eighth pass, on 0acfd1d: IPOPT as now, the SQP before the
+  restarts; 38:02 and 37:04 min on two processes): 4 misses. IPOPT 32793 (1.0e-6 above
+  the search held to its own violation from every start, a key point 1.6e-5 of the
+  range's width from its end: not marked, and marking it does not help). The SQP
+  32392 (a local optimum 17 % above from all five starts), 32586 and 32808 (15 and 16
+  segments; every run, and on the current code its restart too, stops outside on its
+  line search). Above the reference by its tolerance only: 32521 (both 2.9e-7) and
+  32775 (both 6.3e-7). Binding at the SQP's answers: joint range 259, velocity 707,
+  acceleration 229, jerk 187, raised lower bound 376, cut upper bound 295.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
@@ -464,6 +478,10 @@ KNOWN_MISSES = {
     (30_065, "sqp"): "a local optimum 17 % above from all 5 starts (8 random starts find it)",
     (31_016, "ipopt"): "a local optimum 5.2 % above from every start (and 12 random ones)",
     (31_087, "sqp"): "2.8e-7 above the search at its own violation (key points on a range end)",
+    (32_392, "sqp"): "a local optimum 17 % above from all 5 starts",
+    (32_586, "sqp"): "not certified: every run, and its restart, stops outside on its line search",
+    (32_793, "ipopt"): "1.0e-6 above from every start (a key point 1.6e-5 of the range away)",
+    (32_808, "sqp"): "not certified: every run, and its restart, stops outside on its line search",
 }
 
 
