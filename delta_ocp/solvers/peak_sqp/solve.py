@@ -5,7 +5,8 @@ streams), so for one seed both solvers start from the same time vectors. Each lo
 run (:mod:`.local`) returns its cheapest iterate within tolerance by its own rows; the
 exact checker (``problem.evaluate``) then decides, and a run that stopped short of
 feasibility is scaled exactly (``certify_by_scaling``), as IPOPT's exchange loop does.
-A start the checker already passes counts as an answer too.
+A start the checker already passes counts as an answer too. A run its line search
+stopped outside runs once more from its least violating point (``_restarts``).
 """
 
 from __future__ import annotations
