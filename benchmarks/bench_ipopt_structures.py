@@ -51,14 +51,15 @@ def _problems():
 def first_round(problem):
     """The 1-layer NLP and the inputs of the first round of every default start."""
     options = ipopt_loop.IpoptOptions()
-    nlp = ipopt_loop._LayeredNLPs(problem, options)(1)
+    nlps = ipopt_loop._LayeredNLPs(problem, options)
+    nlp = nlps(1)
     lbx, ubx = ipopt_loop._variable_bounds(problem, nlp)
     lbg, ubg = nlp.constraint_bounds(problem.limits, problem.geometry.joint_limits_rad, 1)
     starts = []
     for row in ipopt_loop._start_rows(problem, None, options):
         times = np.clip(row, *problem.time_bounds_s)
         x0 = nlp.pack_x(times, ipopt_loop._stacked_coefficients(problem, times))
-        layer = ipopt_loop._slot_layer(problem, nlp, times)
+        layer = ipopt_loop._slot_layer(problem, nlp, times, nlps.knots_on_range_end)
         starts.append((x0, nlp.pack_parameters(problem.knots_rad, [layer])))
     bounds = {"lbx": lbx, "ubx": ubx, "lbg": lbg, "ubg": ubg}
     return nlp, starts, bounds

@@ -213,11 +213,18 @@ class _LayeredNLPs:
             int(options.n_grid_intervals),
         )
         self.slot_correction = bool(options.slot_correction)
-        on_end = knots_at_range_end(problem.knots_rad, problem.geometry.joint_limits_rad)
-        self.relaxed_bounds = bool(on_end.any())  # see build.RANGE_END_OPTIONS
+        # The key points on a joint-range end: their angle slots are neutral, and the task
+        # is solved on relaxed bounds (build.knots_at_range_end, build.RANGE_END_OPTIONS).
+        self.knots_on_range_end = knots_at_range_end(
+            problem.knots_rad, problem.geometry.joint_limits_rad
+        )
         self.max_layers = int(options.n_slot_layers)
         self.built: dict[int, SegmentTimeNLP] = {}
         self.build_time_s = 0.0
+
+    @property
+    def relaxed_bounds(self) -> bool:
+        return bool(self.knots_on_range_end.any())
 
     def capacity(self, n_layers: int) -> int:
         return min(1 << max(n_layers - 1, 0).bit_length(), self.max_layers)
@@ -247,9 +254,8 @@ def _padded_coefficients(problem: SegmentTimeProblem, times: np.ndarray) -> np.n
     return solve_coefficients(times[None, :], problem.knots_rad, problem.degrees)[0]
 
 
-def _slot_layer(problem: SegmentTimeProblem, nlp: SegmentTimeNLP, times: np.ndarray):
-    """The slots of ``times``, neutral next to a key point on a joint-range end."""
-    on_end = knots_at_range_end(problem.knots_rad, problem.geometry.joint_limits_rad)
+def _slot_layer(problem: SegmentTimeProblem, nlp: SegmentTimeNLP, times: np.ndarray, on_end):
+    """The slots of ``times``, neutral next to a key point marked in ``on_end``."""
     return nlp.slot_values(_padded_coefficients(problem, times), on_end)
 
 
@@ -302,14 +308,14 @@ def _solve_round_cold_on_failure(problem, nlp: SegmentTimeNLP, state: _Exchange,
     return x_opt, solution
 
 
-def _add_layer(problem, nlp: SegmentTimeNLP, state: _Exchange, times, solution, max_layers):
+def _add_layer(problem, nlp: SegmentTimeNLP, state: _Exchange, times, solution, max_layers, on_end):
     """Constrain the critical points of ``times`` too, dropping the oldest layer when full.
 
     The multipliers carry over (the warm start): the rows of a dropped layer's block are
     those of the next layer shifted, and a new layer's rows start inactive.
     """
     dropped = int(len(state.layers) >= max_layers)
-    new_layer = _slot_layer(problem, nlp, times)
+    new_layer = _slot_layer(problem, nlp, times, on_end)
     state.layers = [*state.layers[dropped:], new_layer]
     lam_g = np.asarray(solution["lam_g"], dtype=float).ravel()
     if dropped:
@@ -333,7 +339,7 @@ def _run_start(problem, nlps: _LayeredNLPs, start_s, options: IpoptOptions) -> S
     nlp = nlps(1)
     bounds = _variable_bounds(problem, nlp)
     times = np.clip(np.asarray(start_s, dtype=float), *problem.time_bounds_s)
-    first_layer = _slot_layer(problem, nlp, times)
+    first_layer = _slot_layer(problem, nlp, times, nlps.knots_on_range_end)
     state = _Exchange(
         x0=nlp.pack_x(times, _stacked_coefficients(problem, times)), layers=[first_layer]
     )
@@ -356,7 +362,8 @@ def _run_start(problem, nlps: _LayeredNLPs, start_s, options: IpoptOptions) -> S
         if violation <= options.tolerance or state.status not in _SOLVED_STATUSES:
             break
         state.x0 = x_opt
-        _add_layer(problem, nlp, state, times, solution, options.n_slot_layers)
+        on_end = nlps.knots_on_range_end
+        _add_layer(problem, nlp, state, times, solution, options.n_slot_layers, on_end)
     if state.best is None:  # no finite iterate: judge the start itself
         violation = float(problem.evaluate(times[None, :]).check.max_violation[0])
         state.best = _candidate(problem, times, violation, options.tolerance)
