@@ -130,8 +130,9 @@ def _restarts(model: PeakModel, runs: list, *, tolerance: float, max_iterations:
     optimum in 8 iterations. Returns {start index: the new run}. Its end is one more
     candidate: the first run's end stays one, so no answer gets worse.
     """
-    stalled = [i for i, run in enumerate(runs) if run.reason == "line search"]
-    stalled = [i for i in stalled if runs[i].violation > tolerance]
+    stalled = [
+        i for i, run in enumerate(runs) if run.reason == "line search" and run.violation > tolerance
+    ]
     if not stalled:
         return {}
     points = np.array([runs[i].times_s for i in stalled])
