@@ -34,15 +34,17 @@ the upper bounds, 6 random starts and the cheapest of 4,096 scaled shapes (a thi
 seed). A miss is a certified answer that fails the independent check, no certificate
 on a task the reference solves, or a total more than ``RELATIVE`` above the reference
 *and* above the same search held to the answer's own violation
-(``test_sqp_random_tasks.matched_reference``): near a degenerate constraint the
-reference's 1e-9 of tolerance alone can be worth more than 1e-7 of time.
+(``test_sqp_random_tasks.matched_reference``) *and*, with both brought within 1e-12
+of the limits, above it there (``floor_judgement``): near a degenerate or
+ill-conditioned constraint the reference's 1e-9 of tolerance alone can be worth more
+than 1e-7 of time.
 
-``pytest -m slow -k varied_tasks_1000`` runs two blocks of 1,000 tasks (seeds
-30000-30999 and 31000-31999; ``-k "varied_tasks_1000 and 31000"`` one of them);
+``pytest -m slow -k varied_tasks_1000`` runs three blocks of 1,000 tasks (seeds
+30000-32999; ``-k "varied_tasks_1000 and 31000"`` one of them);
 ``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
 ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
-**In 3,000 tasks IPOPT missed 2 and the SQP 5.** History of the runs:
+**In 3,000 tasks IPOPT missed 1 and the SQP 4.** History of the runs:
 
 - First run (the loose solves then the SQP's, so a few tasks differ): 10 misses, the
   SQP 8 and IPOPT 4. 32 of its tasks had a key point on the joint range's end (within
@@ -99,6 +101,12 @@ reference's 1e-9 of tolerance alone can be worth more than 1e-7 of time.
   line search). Above the reference by its tolerance only: 32521 (both 2.9e-7) and
   32775 (both 6.3e-7). Binding at the SQP's answers: joint range 259, velocity 707,
   acceleration 229, jerk 187, raised lower bound 376, cut upper bound 295.
+- Ninth pass: IPOPT's 32793 and the SQP's 31087 are answers outside on a few rows,
+  and the search held to their largest violation spreads it over all binding rows
+  (32793: 1.1e-5 s of total per 1e-9 of violation). Both brought within 1e-12 of the
+  limits (``floor_judgement``), IPOPT is 3.6e-9 above the search and the SQP 1.4e-13:
+  not misses. The floor judgement runs only where the matched one finds a miss, so no
+  other verdict of the three blocks moves (their other misses were judged again).
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
@@ -123,7 +131,12 @@ from test_ipopt_random_tasks import (
     _certified_independently,
     run_tasks,
 )
-from test_sqp_random_tasks import MATCHED_FLOOR, matched_reference, reference_total
+from test_sqp_random_tasks import (
+    MATCHED_FLOOR,
+    floor_judgement,
+    matched_reference,
+    reference_total,
+)
 
 from delta_ocp import DeltaGeometry, KinematicLimits, forward_kinematics
 from delta_ocp.errors import DeltaOCPError
@@ -338,6 +351,13 @@ class Judged(NamedTuple):
             self.problem, self.seed, answer_s, [*answers, self.searched], self.swarm
         )
 
+    def at_floor(self, answer_s):
+        """:func:`floor_judgement` of ``answer_s`` over both answers and the searches."""
+        answers = [r.x for r in self.results.values() if r.success]
+        return floor_judgement(
+            self.problem, self.seed, answer_s, [*answers, self.searched], self.swarm
+        )
+
 
 @lru_cache(maxsize=8)  # both solvers' known misses of one task share it
 def _judged(seed: int) -> Judged:
@@ -389,10 +409,13 @@ def _solver_miss(seed: int, name: str) -> str | None:
     if result.fun <= reference * (1.0 + RELATIVE):
         return None
     matched = judged.matched(result.x)
-    if result.fun <= matched * (1.0 + RELATIVE):
-        TOLERANCE_ONLY.setdefault(seed, []).append(f"{name} {result.fun / reference - 1:.1e}")
-        return None
-    return f"{name}: {result.fun!r} above reference {reference!r} (and {matched!r} matched)"
+    if result.fun > matched * (1.0 + RELATIVE):
+        floor = judged.at_floor(result.x)
+        if floor is None or floor[0] > floor[1] * (1.0 + RELATIVE):
+            at = "" if floor is None else f"; scaled {floor[0]!r} and {floor[1]!r} at the floor"
+            return f"{name}: {result.fun!r} above reference {reference!r} ({matched!r} matched{at})"
+    TOLERANCE_ONLY.setdefault(seed, []).append(f"{name} {result.fun / reference - 1:.1e}")
+    return None
 
 
 #: The known misses (``KNOWN_MISSES``) met by the tasks run, and the tasks run.
@@ -477,10 +500,8 @@ def test_varied_tasks_1000(first_seed):
 KNOWN_MISSES = {
     (30_065, "sqp"): "a local optimum 17 % above from all 5 starts (8 random starts find it)",
     (31_016, "ipopt"): "a local optimum 5.2 % above from every start (and 12 random ones)",
-    (31_087, "sqp"): "2.8e-7 above the search at its own violation (key points on a range end)",
     (32_392, "sqp"): "a local optimum 17 % above from all 5 starts",
     (32_586, "sqp"): "not certified: every run, and its restart, stops outside on its line search",
-    (32_793, "ipopt"): "1.0e-6 above from every start (a key point 1.6e-5 of the range away)",
     (32_808, "sqp"): "not certified: every run, and its restart, stops outside on its line search",
 }
 
@@ -535,6 +556,37 @@ def test_a_reference_on_the_tolerance_is_judged_at_equal_violation():
     assert independent_violation(problem, results["ipopt"].x) <= MATCHED_FLOOR
     # The tolerance bought that much time:
     assert judged.reference < matched["ipopt"] * (1.0 - RELATIVE)
+
+
+#: Answers judged at the floor (``floor_judgement``), by task and solver: both were
+#: known misses under the matched judgement alone (32793: IPOPT 1.0e-6 above the search
+#: held to its 6.2e-10 of violation; 31087: the SQP 2.8e-7 above it at 3.7e-10).
+JUDGED_AT_THE_FLOOR = ((32_793, "ipopt"), (31_087, "sqp"))
+
+
+@pytest.mark.parametrize(("seed", "solver"), JUDGED_AT_THE_FLOOR)
+def test_an_answer_outside_on_a_few_rows_is_judged_at_the_floor(seed, solver):
+    """The search held to the answer's largest violation spreads it over every binding
+    row, which the answer does not: on these ill-conditioned tasks that alone is worth
+    more than 1e-7 of time. Brought onto the floor, the answer is as good as the search."""
+    judged = _judged(seed)
+    answer = judged.results[solver]
+    assert answer.success and _certified_independently(judged.problem, answer.x)
+    assert answer.fun > judged.matched(answer.x) * (1.0 + RELATIVE)  # the matched judgement
+    at_floor, reference = judged.at_floor(answer.x)
+    assert at_floor <= reference * (1.0 + RELATIVE), (at_floor, reference)
+    assert _solver_miss(seed, solver) is None
+
+
+def test_the_floor_judgement_keeps_a_polish_that_moves_or_improves_off_the_table():
+    """An answer the SQP's polish moves by more than FLOOR_STEP, or improves by more than
+    RELATIVE, is not judged at the floor (the polish would hide a miss). IPOPT's answer
+    on task 32793 lies outside the joint range (5e-11), which no scaling removes; every
+    time stretched by 1e-3 (far from the optimum) or by 2e-5 (near it, but 2e-5 worse)."""
+    judged = _judged(32_793)
+    answer = np.asarray(judged.results["ipopt"].x)
+    for stretch in (1e-3, 2e-5):
+        assert judged.at_floor(answer * (1.0 + stretch)) is None, stretch
 
 
 #: Tasks the SQP missed until a run stopped outside on its line search ran again.

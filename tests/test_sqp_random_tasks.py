@@ -32,6 +32,7 @@ from test_ipopt_random_tasks import (
     run_tasks,
 )
 
+from delta_ocp.check.scaling import certify_by_scaling
 from delta_ocp.solvers.peak_sqp.solve import solve_peak_sqp
 from delta_ocp.solvers.registry import solve
 from delta_ocp.solvers.segment_nlp.solve import solve_ipopt
@@ -103,6 +104,51 @@ def matched_reference(problem, seed: int, answer_s, candidates, swarm=None) -> f
         if np.all((x >= lower) & (x <= upper)) and independent_violation(problem, x) <= level
     ]
     return min(totals, default=np.inf)
+
+
+#: Largest relative move of any segment time that brings an answer onto the floor
+#: (``floor_judgement``): the tolerance moves it by 1e-9 times the conditioning (7.9e-6
+#: in task 31087, 6.9e-9 in 32793); another local optimum lies much farther.
+FLOOR_STEP = 1e-4
+
+
+def floor_judgement(problem, seed: int, answer_s, candidates, swarm=None):
+    """(the answer brought onto the floor, the reference held to the floor), or None.
+
+    :func:`matched_reference` holds the search to the answer's *largest* violation, on
+    every row at once; an answer outside the limits on a few rows cannot use that margin
+    on the others. In task 32793 of ``test_never_miss_varied`` (ill-conditioned: the
+    strong search's total falls by 1.1e-5 s per 1e-9 of violation) IPOPT's answer lies
+    6.2e-10 outside a velocity limit and 5e-11 outside the joint range, and 1.0e-6 above
+    the search held to 6.2e-10, whose point spreads that margin over every binding row.
+    Both brought onto the floor (``MATCHED_FLOOR``), the comparison is of the searches,
+    not of their use of the tolerance: the search by its tolerance, the answer by the
+    exact uniform time scaling (``certify_by_scaling``) or, when that cannot (a range
+    violation does not scale), by the SQP started at the answer alone, accepted only if
+    no segment time moves by more than ``FLOOR_STEP`` and the total does not fall by
+    more than ``RELATIVE`` (the same local optimum, made feasible: a polish that finds
+    a better point would hide a miss). Both are checked again by
+    ``independent_violation``. None if neither reaches the floor.
+    """
+    answer = np.asarray(answer_s, dtype=float)
+    scaled, _, certified = certify_by_scaling(problem, answer, tolerance=MATCHED_FLOOR)
+    if not certified or independent_violation(problem, scaled) > MATCHED_FLOOR:
+        scaled = solve_peak_sqp(
+            problem,
+            seed=None,
+            starts=[tuple(answer)],
+            n_scaled_samples=0,
+            n_rate_shapes=0,
+            include_upper_start=False,
+            n_random_starts=0,
+            max_iterations=200,
+            tolerance=MATCHED_FLOOR,
+        ).times_s
+        moved = np.max(np.abs(scaled - answer) / answer)
+        kept = moved <= FLOOR_STEP and np.sum(scaled) >= np.sum(answer) * (1.0 - RELATIVE)
+        if not kept or independent_violation(problem, scaled) > MATCHED_FLOOR:
+            return None
+    return float(np.sum(scaled)), matched_reference(problem, seed, scaled, candidates, swarm)
 
 
 def _miss(seed: int, long: bool, with_ipopt: bool) -> str | None:
