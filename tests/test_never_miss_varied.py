@@ -501,8 +501,6 @@ KNOWN_MISSES = {
     (30_065, "sqp"): "a local optimum 17 % above from all 5 starts (8 random starts find it)",
     (31_016, "ipopt"): "a local optimum 5.2 % above from every start (and 12 random ones)",
     (32_392, "sqp"): "a local optimum 17 % above from all 5 starts",
-    (32_586, "sqp"): "not certified: every run, and its restart, stops outside on its line search",
-    (32_808, "sqp"): "not certified: every run, and its restart, stops outside on its line search",
 }
 
 
@@ -602,4 +600,18 @@ def test_stalled_sqp_runs_restart(seed):
     with a fresh model (``peak_sqp/solve.py``, ``_restarts``)."""
     judged = _judged(seed)
     assert judged.results["sqp"].info["restarts"], "no run was restarted"
+    assert _solver_miss(seed, "sqp") is None
+
+
+#: Tasks the SQP did not certify until a start whose restart stopped outside too ran
+#: again at a higher slack price (``peak_sqp/solve.py``, ``_repriced``): 15 and 16
+#: segments, every run and restart 2.2e-3 to 1e-2 outside at totals far below the
+#: optimum, where the exact penalty was worth less than the time feasibility costs.
+REPRICED_RUNS = (32_586, 32_808)
+
+
+@pytest.mark.parametrize("seed", REPRICED_RUNS)
+def test_starts_stopped_outside_twice_run_again_at_a_higher_price(seed):
+    judged = _judged(seed)
+    assert judged.results["sqp"].info["repriced"], "no start was run again"
     assert _solver_miss(seed, "sqp") is None

@@ -76,6 +76,7 @@ def solve(problem: SegmentTimeProblem, options: SQPOptions, seed: int) -> RawSol
         f"of {len(result.runs)} starts certified); stops: "
         + ", ".join(sorted({run.reason for run in result.runs}))
         + (f"; {len(result.restarts)} restarted" if result.restarts else "")
+        + (f", {len(result.repriced)} repriced" if result.repriced else "")
     )
     info = {
         "n_starts": len(result.runs),
@@ -83,6 +84,7 @@ def solve(problem: SegmentTimeProblem, options: SQPOptions, seed: int) -> RawSol
         "linearisations": [run.linearisations for run in result.runs],
         "stop_reasons": [run.reason for run in result.runs],
         "restarts": {int(i): run.reason for i, run in result.restarts.items()},
+        "repriced": {int(i): run.reason for i, run in result.repriced.items()},
     }
     history = {"start_s": result.start_s, "outcome_total_s": result.outcome_total_s}
     return RawSolution.from_segment_times(

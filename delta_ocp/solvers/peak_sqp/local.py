@@ -9,7 +9,8 @@ and takes the longest step alpha in 1, 1/2, 1/4, ... that lowers the
 exact l-infinity merit sum(t) + nu max(0, max_violation) enough (Armijo), with nu kept
 above 1.5 times the sum of the multipliers (an exact penalty). A linearisation with no
 feasible step (far from feasible, bounds active) gets the elastic QP: the rows relaxed
-by one slack zeta >= 0 at a price of ``ELASTIC_PRICE`` totals per unit.
+by one slack zeta >= 0 at a price of ``ELASTIC_PRICE`` totals per unit (a run's
+``elastic_price``: the reruns of :mod:`.solve` use ``REPRICED_ELASTIC_PRICE``).
 
 B is a damped BFGS approximation (Powell) of the Lagrangian's Hessian. Its gradient
 difference follows each active peak to the nearest candidate of the same polynomial at
@@ -48,6 +49,14 @@ MAX_HALVINGS = 30
 ARMIJO = 1e-4
 #: Slack price in the elastic QP, in units of the current total time.
 ELASTIC_PRICE = 100.0
+#: The slack price of a start run again because it and its restart stopped outside
+#: (``solve._repriced``): ten times ``ELASTIC_PRICE``, the classic raise of an exact
+#: penalty that is too low. The penalty follows the elastic QP's multipliers, which the
+#: price bounds, so the merit can prefer an infeasible point: on varied tasks 32586 and
+#: 32808 (15 and 16 segments) every run stopped 2.2e-3 to 1e-2 outside at totals 1.40 to
+#: 1.61 s, where the limits cost 0.6 s more (the optimum is 2.01 s), about 125 totals per
+#: unit of violation.
+REPRICED_ELASTIC_PRICE = 1e3
 #: Largest step per time, as a fraction of the bound width.
 RADIUS_FRACTION = 0.5
 #: A kept row whose gradient is below this fraction of the largest kept gradient is
@@ -100,8 +109,9 @@ def run_local_sqp(model: PeakModel, start_s, *, tolerance: float, max_iterations
 class _Run:
     """One start's state between iterations."""
 
-    def __init__(self, point: Linearisation, tolerance: float) -> None:
+    def __init__(self, point: Linearisation, tolerance: float, elastic_price: float) -> None:
         self.point = point
+        self.elastic_price = elastic_price
         self.initial = np.eye(point.times_s.size) / float(np.mean(point.times_s))
         self.hessian = self.initial.copy()
         self.penalty = 1.0
@@ -122,7 +132,12 @@ class _Run:
 
 
 def run_lockstep(
-    model: PeakModel, starts_s, *, tolerance: float, max_iterations: int
+    model: PeakModel,
+    starts_s,
+    *,
+    tolerance: float,
+    max_iterations: int,
+    elastic_price: float = ELASTIC_PRICE,
 ) -> list[LocalRun]:
     """Run the SQP from every start (S, n) at once, one batched linearisation per round.
 
@@ -133,7 +148,7 @@ def run_lockstep(
     lower, upper = model.problem.time_bounds_s
     radius = RADIUS_FRACTION * (upper - lower)
     first = model.linearise_batch(np.clip(np.asarray(starts_s, dtype=float), lower, upper))
-    runs = [_Run(first.point(i), tolerance) for i in range(first.times_s.shape[0])]
+    runs = [_Run(first.point(i), tolerance, elastic_price) for i in range(first.times_s.shape[0])]
     while True:
         live = [run for run in runs if run.reason is None and run.iterations < max_iterations]
         if not live:
@@ -156,10 +171,10 @@ def _at_optimum(run: _Run) -> bool:
 
 
 def _take_qp_step(run: _Run, lower, upper, radius) -> None:
-    step = _qp_step(run.point, run.hessian, lower, upper, radius)
+    step = _qp_step(run.point, run.hessian, lower, upper, radius, run.elastic_price)
     if step is None and not np.array_equal(run.hessian, run.initial):  # retry: fresh model
         run.hessian = run.initial.copy()
-        step = _qp_step(run.point, run.hessian, lower, upper, radius)
+        step = _qp_step(run.point, run.hessian, lower, upper, radius, run.elastic_price)
     if step is None:
         run.reason = "qp failed"
         return
@@ -218,23 +233,23 @@ def _accept(run: _Run, trial: Linearisation) -> None:
         run.reason = "converged"
 
 
-def _qp_step(point: Linearisation, hessian, lower, upper, radius):
+def _qp_step(point: Linearisation, hessian, lower, upper, radius, price: float):
     """(d, multipliers of the kept rows) of the QP, elastic if the rows are inconsistent.
 
     None when neither QP can be solved (NNLS out of iterations, B not positive definite).
     """
     try:
-        return _plain_or_elastic_step(point, hessian, lower, upper, radius)
+        return _plain_or_elastic_step(point, hessian, lower, upper, radius, price)
     except (RuntimeError, np.linalg.LinAlgError):
         return None
 
 
-def _plain_or_elastic_step(point: Linearisation, hessian, lower, upper, radius):
+def _plain_or_elastic_step(point: Linearisation, hessian, lower, upper, radius, price):
     gradients = point.kept_gradients
     values = point.values[point.kept]
     moving = ~_steady_rows(gradients, values)
     step = _plain_or_elastic_qp(
-        point, hessian, gradients[moving], values[moving], lower, upper, radius
+        point, hessian, gradients[moving], values[moving], lower, upper, radius, price
     )
     if step is None:
         return None
@@ -258,7 +273,9 @@ def _steady_rows(gradients, values) -> np.ndarray:
     return (largest <= STEADY_GRADIENT * largest.max()) & (values <= FEASIBILITY_TARGET)
 
 
-def _plain_or_elastic_qp(point: Linearisation, hessian, gradients, values, lower, upper, radius):
+def _plain_or_elastic_qp(
+    point: Linearisation, hessian, gradients, values, lower, upper, radius, price
+):
     times = point.times_s
     n = times.size
     step_low = np.maximum(lower - times, -radius)
@@ -268,7 +285,7 @@ def _plain_or_elastic_qp(point: Linearisation, hessian, gradients, values, lower
     solution = solve_dense_qp(hessian, np.ones(n), matrix, bounds)
     if solution is not None:
         return solution.x, solution.multipliers[: values.size]
-    return _elastic_step(point, hessian, gradients, values, step_low, step_high)
+    return _elastic_step(point, hessian, gradients, values, step_low, step_high, price)
 
 
 @lru_cache(maxsize=64)
@@ -279,10 +296,10 @@ def _box_rows(n: int) -> np.ndarray:
     return rows
 
 
-def _elastic_step(point, hessian, gradients, values, step_low, step_high):
-    """The QP with its peak rows relaxed by one priced slack zeta >= 0."""
+def _elastic_step(point, hessian, gradients, values, step_low, step_high, price: float):
+    """The QP with its peak rows relaxed by one slack zeta >= 0, ``price`` totals per unit."""
     n = point.times_s.size
-    price = ELASTIC_PRICE * float(point.times_s.sum())
+    price = price * float(point.times_s.sum())
     elastic_hessian = np.zeros((n + 1, n + 1))
     elastic_hessian[:n, :n] = hessian
     elastic_hessian[n, n] = float(np.mean(np.diag(hessian)))

@@ -6,7 +6,9 @@ run (:mod:`.local`) returns its cheapest iterate within tolerance by its own row
 exact checker (``problem.evaluate``) then decides, and a run that stopped short of
 feasibility is scaled exactly (``certify_by_scaling``), as IPOPT's exchange loop does.
 A start the checker already passes counts as an answer too. A run its line search
-stopped outside runs once more from its least violating point (``_restarts``).
+stopped outside runs once more from its least violating point (``_restarts``); if that
+run stops outside too, the start runs again with the elastic slack priced ten times
+higher (``_repriced``).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import numpy as np
 from ...check.scaling import certify_by_scaling
 from ...problem import SegmentTimeProblem
 from ..starts import start_rows
-from .local import run_lockstep
+from .local import REPRICED_ELASTIC_PRICE, run_lockstep
 from .reduction import PeakModel
 
 __all__ = ["PeakSQPResult", "solve_peak_sqp"]
@@ -40,6 +42,8 @@ class PeakSQPResult:
         included (NaN if none)
     wall_time_s : float
     restarts : dict of start index -> LocalRun, the runs restarted (:func:`_restarts`)
+    repriced : dict of start index -> LocalRun, the starts run again at a higher slack
+        price (:func:`_repriced`)
     """
 
     times_s: np.ndarray
@@ -50,14 +54,20 @@ class PeakSQPResult:
     outcome_total_s: np.ndarray
     wall_time_s: float
     restarts: dict = field(default_factory=dict)
+    repriced: dict = field(default_factory=dict)
+
+    @property
+    def all_runs(self) -> list:
+        """The runs, then the restarts, then the repriced runs."""
+        return [*self.runs, *self.restarts.values(), *self.repriced.values()]
 
     @property
     def iterations(self) -> int:
-        return sum(run.iterations for run in [*self.runs, *self.restarts.values()])
+        return sum(run.iterations for run in self.all_runs)
 
     @property
     def linearisations(self) -> int:
-        return sum(run.linearisations for run in [*self.runs, *self.restarts.values()])
+        return sum(run.linearisations for run in self.all_runs)
 
 
 def solve_peak_sqp(
@@ -87,8 +97,9 @@ def solve_peak_sqp(
     model = PeakModel(problem)
     runs = run_lockstep(model, rows, tolerance=tolerance, max_iterations=max_iterations)
     restarts = _restarts(model, runs, tolerance=tolerance, max_iterations=max_iterations)
-    owners = [*range(len(runs)), *restarts]  # the start of each end point
-    ends = np.array([run.times_s for run in [*runs, *restarts.values()]])
+    repriced = _repriced(model, rows, restarts, tolerance=tolerance, max_iterations=max_iterations)
+    owners = [*range(len(runs)), *restarts, *repriced]  # the start of each end point
+    ends = np.array([run.times_s for run in [*runs, *restarts.values(), *repriced.values()]])
     # The checker's, for all runs in one call.
     end_violation = problem.evaluate(ends, unlimited_peaks=False).check.max_violation
     candidates = [
@@ -118,6 +129,7 @@ def solve_peak_sqp(
         outcome_total_s=totals,
         wall_time_s=time.perf_counter() - wall_start,
         restarts=restarts,
+        repriced=repriced,
     )
 
 
@@ -130,14 +142,40 @@ def _restarts(model: PeakModel, runs: list, *, tolerance: float, max_iterations:
     optimum in 8 iterations. Returns {start index: the new run}. Its end is one more
     candidate: the first run's end stays one, so no answer gets worse.
     """
-    stalled = [
-        i for i, run in enumerate(runs) if run.reason == "line search" and run.violation > tolerance
-    ]
+    stalled = [i for i, run in enumerate(runs) if _stopped_outside(run, tolerance)]
     if not stalled:
         return {}
     points = np.array([runs[i].times_s for i in stalled])
     again = run_lockstep(model, points, tolerance=tolerance, max_iterations=max_iterations)
     return dict(zip(stalled, again, strict=True))
+
+
+def _repriced(model: PeakModel, starts, restarts: dict, *, tolerance, max_iterations) -> dict:
+    """Run again from its start every start whose restart stopped outside too, with the
+    elastic slack at ``REPRICED_ELASTIC_PRICE``.
+
+    An exact penalty below the multipliers makes an infeasible point the merit's
+    minimum, and a restart from there stays in its valley (varied tasks 32586 and 32808:
+    every run and restart stopped 2.2e-3 to 1e-2 outside). From the starts, at the
+    higher price, both certify the optimum. Returns {start index: the new run}; its end
+    is one more candidate.
+    """
+    stalled = [i for i, run in restarts.items() if _stopped_outside(run, tolerance)]
+    if not stalled:
+        return {}
+    again = run_lockstep(
+        model,
+        np.asarray(starts, dtype=float)[stalled],
+        tolerance=tolerance,
+        max_iterations=max_iterations,
+        elastic_price=REPRICED_ELASTIC_PRICE,
+    )
+    return dict(zip(stalled, again, strict=True))
+
+
+def _stopped_outside(run, tolerance: float) -> bool:
+    """The run's line search stopped it outside the limits."""
+    return run.reason == "line search" and run.violation > tolerance
 
 
 def _violation(problem: SegmentTimeProblem, times: np.ndarray) -> float:
