@@ -44,7 +44,7 @@ than 1e-7 of time.
 ``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
 ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
-**In 3,000 tasks IPOPT missed 1 and the SQP 4.** History of the runs:
+**In 3,000 tasks IPOPT missed 1 and the SQP 2.** History of the runs:
 
 - First run (the loose solves then the SQP's, so a few tasks differ): 10 misses, the
   SQP 8 and IPOPT 4. 32 of its tasks had a key point on the joint range's end (within
@@ -107,6 +107,14 @@ than 1e-7 of time.
   limits (``floor_judgement``), IPOPT is 3.6e-9 above the search and the SQP 1.4e-13:
   not misses. The floor judgement runs only where the matched one finds a miss, so no
   other verdict of the three blocks moves (their other misses were judged again).
+- Ninth pass: the SQP's 32586 and 32808 (15 and 16 segments) stopped 2.2e-3 to 1e-2
+  outside from every run and restart, at totals 1.40-1.61 s below the optimum (2.01 s):
+  the exact penalty, which follows the elastic QP's multipliers and so its slack price,
+  was worth less than the time feasibility costs. A start whose restart stops outside
+  too now runs again at ten times the price (``_repriced`` in ``peak_sqp/solve.py``),
+  and both certify the optimum. That only adds candidates, so the SQP's other verdicts
+  stand; the reference's own SQP searches gain them too, so block 32000 was run again
+  (below).
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
