@@ -114,7 +114,12 @@ than 1e-7 of time.
   too now runs again at ten times the price (``_repriced`` in ``peak_sqp/solve.py``),
   and both certify the optimum. That only adds candidates, so the SQP's other verdicts
   stand; the reference's own SQP searches gain them too, so block 32000 was run again
-  (below).
+  on the fixed code (3dd49d4; 37:37 and 37:32 min on two processes, alone): 1 miss,
+  the SQP's known 32392. Above the reference by its tolerance only: 32521 (SQP 2.8e-7,
+  IPOPT 2.9e-7), 32775 (both 3.1e-6: the reference's repriced runs found a point
+  2.5e-6 lower, within the tolerance) and 32793 (IPOPT 3.7e-6). Binding at the SQP's
+  answers: joint range 261, velocity 709, acceleration 230, jerk 189, raised lower
+  bound 378, cut upper bound 296.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
