@@ -38,8 +38,8 @@ class PeakSQPResult:
     violation : float, the checker's max_violation at ``times_s``
     start_s : ndarray (k, n), the starts
     runs : list of LocalRun, one per start
-    outcome_total_s : ndarray (k,), each start's certified total, its restart's
-        included (NaN if none)
+    outcome_total_s : ndarray (k,), each start's certified total, its restart's and
+        repriced run's included (NaN if none)
     wall_time_s : float
     restarts : dict of start index -> LocalRun, the runs restarted (:func:`_restarts`)
     repriced : dict of start index -> LocalRun, the starts run again at a higher slack
