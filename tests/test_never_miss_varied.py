@@ -425,7 +425,7 @@ def _solver_miss(seed: int, name: str) -> str | None:
     if result.fun > matched * (1.0 + RELATIVE):
         floor = judged.at_floor(result.x)
         if floor is None or floor[0] > floor[1] * (1.0 + RELATIVE):
-            at = "" if floor is None else f"; scaled {floor[0]!r} and {floor[1]!r} at the floor"
+            at = "" if floor is None else f"; at the floor {floor[0]!r} against {floor[1]!r}"
             return f"{name}: {result.fun!r} above reference {reference!r} ({matched!r} matched{at})"
     TOLERANCE_ONLY.setdefault(seed, []).append(f"{name} {result.fun / reference - 1:.1e}")
     return None
