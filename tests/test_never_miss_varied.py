@@ -120,6 +120,12 @@ than 1e-7 of time.
   2.5e-6 lower, within the tolerance) and 32793 (IPOPT 3.7e-6). Binding at the SQP's
   answers: joint range 261, velocity 709, acceleration 230, jerk 189, raised lower
   bound 378, cut upper bound 296.
+  Block 31000 again on the fixed code (a4966c8; 43:55 and 48:02 min on two processes,
+  with other work beside them): 1 miss, IPOPT's known 31016. Above the reference by its
+  tolerance only: 31087 (SQP 8.5e-7, IPOPT 8.0e-7), 31106 (SQP 2.1e-7, IPOPT 2.4e-7),
+  31490 (IPOPT 1.4e-7), 31649 (SQP 1.5e-7). Binding at the SQP's answers: joint range
+  267, velocity 705, acceleration 223, jerk 179, raised lower bound 407, cut upper
+  bound 302.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
