@@ -126,6 +126,10 @@ than 1e-7 of time.
   31490 (IPOPT 1.4e-7), 31649 (SQP 1.5e-7). Binding at the SQP's answers: joint range
   267, velocity 705, acceleration 223, jerk 179, raised lower bound 407, cut upper
   bound 302.
+  Block 30000 again on a4966c8 (38:23 and 41:13 min on two processes): 1 miss, the
+  SQP's known 30065. Above the reference by its tolerance only: 30249 (both 1.6e-7),
+  30656 (SQP 1.9e-7, IPOPT 3.8e-7), 30748 (both 1.2e-7). So all three blocks ran on the
+  final code.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
