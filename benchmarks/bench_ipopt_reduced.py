@@ -40,14 +40,9 @@ SCALED_ONLY = {"include_upper_start": False, "n_random_starts": 0}
 
 def _problems():
     sys.path.insert(0, str(Path(__file__).parent))
-    from bench_ipopt import PAPER_CASES, random_task
+    from bench_ipopt_options import _problems as problems  # the same problems
 
-    from delta_ocp.problem import paper_problem
-
-    problems = [("paper", paper_problem(**kw)) for kw in PAPER_CASES.values()]
-    for n in (4, 8, 16):
-        problems += [(f"random {n}", random_task(n, seed)) for seed in range(2)]
-    return problems
+    return problems()
 
 
 def build_reduced(
@@ -68,7 +63,7 @@ def build_reduced(
 
     start = time.perf_counter()
     structure = spline_structure(tuple(degrees))
-    n, joints, offsets = structure.n_segments, int(n_joints), structure.offsets
+    n, joints = structure.n_segments, int(n_joints)
     orders = tuple(sorted(set(int(r) for r in active_orders)))
     grid = np.linspace(0.0, 1.0, int(n_grid_intervals) + 1)
     times = ca.SX.sym("segment_times_s", n)
@@ -78,27 +73,10 @@ def build_reduced(
         coeffs = ca.solve(matrix, ca.DM(structure.select) @ knots)
     else:
         coeffs = ca.SX.sym("coefficients", structure.n_unknowns, joints)
-    fixed, layers = B._Rows(), [B._Rows() for _ in range(n_slot_layers)]
-    slot_symbols, slot_counts = [[] for _ in range(n_slot_layers)], []
-    for k, degree in enumerate(structure.degrees):
-        seg = coeffs[offsets[k] : offsets[k + 1], :]
-        for r in (B.ANGLE_ORDER, *orders):
-            count = max(degree - r - 1, 0)
-            slots = [ca.SX.sym(f"s{i}_{k}_{r}", count, joints) for i in range(n_slot_layers)]
-            if count:
-                for layer in range(n_slot_layers):
-                    slot_symbols[layer].append(ca.vec(slots[layer]))
-                slot_counts.append((k, r, count))
-            points = B._grid_points(degree, r, k, n, grid)
-            if points:
-                fixed.add_block(B._grid_values(seg, r, points, times[k]), r, -1)
-            for layer in range(n_slot_layers if count else 0):
-                point = slots[layer]
-                if slot_correction:
-                    point = B._corrected_point(seg, r, point)
-                layers[layer].add_block(B._row_value(seg, r, point, times[k]), r, layer)
-    for block in layers:
-        fixed.extend(block)
+    row_orders = (B.ANGLE_ORDER, *orders)
+    fixed, slot_symbols, slot_counts = B.limit_rows(
+        structure, times, coeffs, row_orders, grid, int(n_slot_layers), slot_correction
+    )
     p = ca.vertcat(ca.vec(knots), *(sym for layer in slot_symbols for sym in layer))
     g = ca.vertcat(*fixed.expressions)
     extra = dict(B.RANGE_END_OPTIONS) if relaxed_bounds else {}

@@ -434,6 +434,46 @@ def _in_time(value, order: int, time):
     return value if order == ANGLE_ORDER else value / time**order
 
 
+def limit_rows(structure, times, coeffs, row_orders, grid, layers: int, slot_correction: bool):
+    """The limit and range rows of the NLP: (rows, slot symbols by layer, slot_counts).
+
+    ``coeffs`` (N, J) are the stacked normalised coefficients, variables of the NLP or
+    any expression in the times; the fixed grid rows come first, then one block of
+    slot rows per layer.
+    """
+    degrees, offsets, n = structure.degrees, structure.offsets, structure.n_segments
+    joints = coeffs.shape[1]
+    fixed = _Rows()
+    layer_rows = [_Rows() for _ in range(layers)]
+    slot_symbols: list[list] = [[] for _ in range(layers)]
+    slot_counts = []
+    for k, degree in enumerate(degrees):
+        seg = coeffs[offsets[k] : offsets[k + 1], :]
+        for r in row_orders:
+            count = max(degree - r - 1, 0)
+            slots = [
+                ca.SX.sym(f"slots_l{layer}_s{k}_r{r}", count, joints) for layer in range(layers)
+            ]
+            if count:
+                for layer in range(layers):
+                    slot_symbols[layer].append(ca.vec(slots[layer]))
+                slot_counts.append((k, r, count))
+            points = _grid_points(degree, r, k, n, grid)
+            if points:
+                fixed.add_block(_grid_values(seg, r, points, times[k]), r, -1)
+            for layer in range(layers if count else 0):
+                point = slots[layer]
+                if slot_correction:
+                    point = _corrected_point(seg, r, point)
+                layer_rows[layer].add_block(_row_value(seg, r, point, times[k]), r, layer)
+    # Slot rows come last, layer after layer, so the loop can shift the multipliers of
+    # one layer's block onto the next when it drops the oldest layer.
+    rows = fixed
+    for block in layer_rows:
+        rows.extend(block)
+    return rows, slot_symbols, slot_counts
+
+
 def build_segment_time_nlp(
     degrees,
     active_orders,
@@ -463,7 +503,7 @@ def build_segment_time_nlp(
     degrees = structure.degrees
     active_orders = tuple(sorted(set(int(r) for r in active_orders)))
     row_orders = (ANGLE_ORDER, *active_orders)
-    n, joints, offsets = structure.n_segments, int(n_joints), structure.offsets
+    n, joints = structure.n_segments, int(n_joints)
     grid = np.linspace(0.0, 1.0, int(n_grid_intervals) + 1)
     layers = int(n_slot_layers)
 
@@ -472,34 +512,9 @@ def build_segment_time_nlp(
     knots = ca.SX.sym("knots_rad", n + 1, joints)
     equalities = ca.vec(symbolic_condition_residual(structure, times, coeffs, knots))
 
-    fixed = _Rows()
-    layer_rows = [_Rows() for _ in range(layers)]
-    slot_symbols: list[list] = [[] for _ in range(layers)]
-    slot_counts = []
-    for k, degree in enumerate(degrees):
-        seg = coeffs[offsets[k] : offsets[k + 1], :]
-        for r in row_orders:
-            count = max(degree - r - 1, 0)
-            slots = [
-                ca.SX.sym(f"slots_l{layer}_s{k}_r{r}", count, joints) for layer in range(layers)
-            ]
-            if count:
-                for layer in range(layers):
-                    slot_symbols[layer].append(ca.vec(slots[layer]))
-                slot_counts.append((k, r, count))
-            points = _grid_points(degree, r, k, n, grid)
-            if points:
-                fixed.add_block(_grid_values(seg, r, points, times[k]), r, -1)
-            for layer in range(layers if count else 0):
-                point = slots[layer]
-                if slot_correction:
-                    point = _corrected_point(seg, r, point)
-                layer_rows[layer].add_block(_row_value(seg, r, point, times[k]), r, layer)
-    # Slot rows come last, layer after layer, so the loop can shift the multipliers of
-    # one layer's block onto the next when it drops the oldest layer.
-    rows = fixed
-    for block in layer_rows:
-        rows.extend(block)
+    rows, slot_symbols, slot_counts = limit_rows(
+        structure, times, coeffs, row_orders, grid, layers, slot_correction
+    )
 
     x = ca.vertcat(times, ca.vec(coeffs))
     p = ca.vertcat(ca.vec(knots), *(sym for layer in slot_symbols for sym in layer))
