@@ -39,8 +39,8 @@ of the limits, above it there (``floor_judgement``): near a degenerate or
 ill-conditioned constraint the reference's 1e-9 of tolerance alone can be worth more
 than 1e-7 of time.
 
-``pytest -m slow -k varied_tasks_1000`` runs three blocks of 1,000 tasks (seeds
-30000-32999; ``-k "varied_tasks_1000 and 31000"`` one of them);
+``pytest -m slow -k varied_tasks_1000`` runs four blocks of 1,000 tasks (seeds
+30000-33999; ``-k "varied_tasks_1000 and 31000"`` one of them);
 ``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
 ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
@@ -493,8 +493,9 @@ def test_varied_tasks():
 
 
 #: First seeds of the slow run's blocks of 1,000 tasks: the seventh pass ran the first,
-#: the eighth the second and third (``-k "varied_tasks_1000 and 31000"`` runs one alone).
-SLOW_BLOCKS = (30_000, 31_000, 32_000)
+#: the eighth the second and third, the tenth part of the fourth (``-k "varied_tasks_1000
+#: and 31000"`` runs one alone).
+SLOW_BLOCKS = (30_000, 31_000, 32_000, 33_000)
 
 
 @pytest.mark.slow
