@@ -44,7 +44,8 @@ than 1e-7 of time.
 ``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
 ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
-**In 3,000 tasks IPOPT missed 1 and the SQP 2.** History of the runs:
+**In 3,000 tasks IPOPT missed 1 and the SQP 2** (and neither in 690 tasks of a fourth
+block). History of the runs:
 
 - First run (the loose solves then the SQP's, so a few tasks differ): 10 misses, the
   SQP 8 and IPOPT 4. 32 of its tasks had a key point on the joint range's end (within
@@ -130,6 +131,10 @@ than 1e-7 of time.
   SQP's known 30065. Above the reference by its tolerance only: 30249 (both 1.6e-7),
   30656 (SQP 1.9e-7, IPOPT 3.8e-7), 30748 (both 1.2e-7). So all three blocks ran on the
   final code.
+- Tenth pass: block 33000 on ebf9f4d (no solver changed since the ninth pass), in part:
+  two shards on a machine about three times slower than before, stopped by the
+  session's end. 690 tasks were judged (33000-33851 of shard 0, 33004-33527 of shard 1),
+  with no miss. The block's end-of-run checks (coverage, known misses) did not run.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
@@ -493,8 +498,8 @@ def test_varied_tasks():
 
 
 #: First seeds of the slow run's blocks of 1,000 tasks: the seventh pass ran the first,
-#: the eighth the second and third, the tenth part of the fourth (``-k "varied_tasks_1000
-#: and 31000"`` runs one alone).
+#: the eighth the second and third, and the tenth pass ran 690 tasks of the fourth
+#: (``-k "varied_tasks_1000 and 31000"`` runs one block alone).
 SLOW_BLOCKS = (30_000, 31_000, 32_000, 33_000)
 
 
