@@ -133,7 +133,7 @@ block). History of the runs:
   final code.
 - Tenth pass: block 33000 on ebf9f4d (no solver changed since the ninth pass), in part:
   two shards on a machine about three times slower than before, stopped by the
-  session's end. 690 tasks were judged (33000-33851 of shard 0, 33004-33527 of shard 1),
+  session's end. 690 tasks were judged (33000-33849 of shard 0, 33004-33527 of shard 1),
   with no miss. The block's end-of-run checks (coverage, known misses) did not run.
 
 The slow test passes when both solvers miss exactly their known misses
