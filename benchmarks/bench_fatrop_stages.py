@@ -53,15 +53,13 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import casadi as ca
 import numpy as np
 from _timing import machine
-from bench_ipopt import PAPER_CASES, random_task
+from bench_ipopt_structures import _problems, first_round
 
-from delta_ocp.problem import paper_problem
 from delta_ocp.solvers.segment_nlp import solve as ipopt_loop
 from delta_ocp.solvers.segment_nlp.build import (
     ANGLE_ORDER,
     DEFAULT_GRID_INTERVALS,
     IPOPT_OPTIONS,
-    cached_segment_time_nlp,
     limit_rows,
 )
 from delta_ocp.trajectory.spline_system import spline_structure
@@ -69,16 +67,6 @@ from delta_ocp.trajectory.spline_system import spline_structure
 ROW_VARIANTS = ("grid", "first-order", "corrected")
 SOLVERS = ("shipped", "ipopt", "fatrop")
 FATROP_OPTIONS = {"print_level": 0, "tol": 1e-12, "max_iter": 300}
-
-
-def _problems():
-    problems = [(name, lambda kw=kw: paper_problem(**kw)) for name, kw in PAPER_CASES.items()]
-    for n in (4, 8, 16):
-        for seed in (0, 1):
-            problems.append(
-                (f"random {n} segments, task {seed}", lambda n=n, s=seed: random_task(n, s))
-            )
-    return problems
 
 
 @dataclass(frozen=True)
@@ -188,13 +176,12 @@ def stage_point(problem, times: np.ndarray) -> np.ndarray:
     return np.concatenate(parts)
 
 
-def stage_bounds(problem, stage: StageNLP, shipped) -> dict:
+def stage_bounds(problem, stage: StageNLP, shipped, shipped_bounds: dict) -> dict:
     """lbx, ubx, lbg, ubg of the stage NLP from the shipped NLP's row bounds."""
-    low, high = shipped.constraint_bounds(problem.limits, problem.geometry.joint_limits_rad, 1)
     rows = stage.row_source
     mapped = shipped.n_equalities + np.maximum(rows, 0)
-    lbg = np.where(rows >= 0, low[mapped], 0.0)
-    ubg = np.where(rows >= 0, high[mapped], 0.0)
+    lbg = np.where(rows >= 0, shipped_bounds["lbg"][mapped], 0.0)
+    ubg = np.where(rows >= 0, shipped_bounds["ubg"][mapped], 0.0)
     size = stage.nlp["x"].numel()
     lbx, ubx = np.full(size, -np.inf), np.full(size, np.inf)
     lbx[stage.time_index], ubx[stage.time_index] = problem.lower_bounds_s, problem.upper_bounds_s
@@ -220,28 +207,18 @@ def _solver(name: str, stage: StageNLP, shipped):
 def child(index: int, rows: str, name: str, first: int, repeats: int) -> None:
     """Solve starts ``first``, ... of problem ``index``; print one JSON line per start."""
     warnings.simplefilter("ignore")
-    problem = _problems()[index][1]()
-    options = ipopt_loop.IpoptOptions()
-    nlps = ipopt_loop._LayeredNLPs(problem, options)
-    shipped = cached_segment_time_nlp(*nlps.key, 1, rows == "corrected", nlps.relaxed_bounds)
+    problem = _problems()[index][1]
+    shipped, starts, shipped_bounds = first_round(problem, slot_correction=rows == "corrected")
     stage = build_stage_nlp(problem, rows)
     solver = _solver(name, stage, shipped)
-    bounds = stage_bounds(problem, stage, shipped)
-    shipped_bounds = dict(
-        zip(("lbx", "ubx"), ipopt_loop._variable_bounds(problem, shipped), strict=True)
-    )
-    low, high = shipped.constraint_bounds(problem.limits, problem.geometry.joint_limits_rad, 1)
-    shipped_bounds.update(lbg=low, ubg=high)
-    starts = ipopt_loop._start_rows(problem, None, options)
-    for i in range(first, starts.shape[0]):
-        times = np.clip(starts[i], *problem.time_bounds_s)
-        layer = ipopt_loop._slot_layer(problem, shipped, times, nlps.knots_on_range_end)
-        params = shipped.pack_parameters(problem.knots_rad, [layer])[: stage.nlp["p"].numel()]
+    bounds = stage_bounds(problem, stage, shipped, shipped_bounds)
+    for i, (shipped_x0, shipped_params) in enumerate(starts[first:], start=first):
         if name == "shipped":
-            x0 = shipped.pack_x(times, ipopt_loop._stacked_coefficients(problem, times))
-            these = shipped_bounds
-        else:
+            x0, params, these = shipped_x0, shipped_params, shipped_bounds
+        else:  # the same start and slots; the grid rows take no slot parameters
+            times = shipped.unpack_times(shipped_x0)
             x0, these = stage_point(problem, times), bounds
+            params = shipped_params[: stage.nlp["p"].numel()]
         walls = []
         for _ in range(repeats):
             begin = time.perf_counter()
@@ -331,8 +308,8 @@ def main() -> None:
         names = [s for s in SOLVERS if rows != "grid" or s != "shipped"]
         stopped, ratios, gaps = 0, [], []
         for index in chosen:
-            label, make = problems[index]
-            n_starts = ipopt_loop._start_rows(make(), None, ipopt_loop.IpoptOptions()).shape[0]
+            label, problem = problems[index]
+            n_starts = ipopt_loop._start_rows(problem, None, ipopt_loop.IpoptOptions()).shape[0]
             by_solver = {
                 name: run_solver(index, rows, name, n_starts, args.timeout, args.repeats)
                 for name in names

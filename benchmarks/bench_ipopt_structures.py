@@ -48,9 +48,9 @@ def _problems():
     return problems
 
 
-def first_round(problem):
+def first_round(problem, slot_correction: bool = True):
     """The 1-layer NLP and the inputs of the first round of every default start."""
-    options = ipopt_loop.IpoptOptions()
+    options = ipopt_loop.IpoptOptions(slot_correction=slot_correction)
     nlps = ipopt_loop._LayeredNLPs(problem, options)
     nlp = nlps(1)
     lbx, ubx = ipopt_loop._variable_bounds(problem, nlp)
