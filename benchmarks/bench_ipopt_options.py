@@ -14,8 +14,11 @@ thread as the tests and workers run it.
 A process solves the paper's four cases and two seeded random tasks of 4, 8 and 16
 segments (``bench_ipopt.random_task``) with the default policy, once to build and
 twice timed. Per group it prints the median of the best-of-two wall times, the median
-IPOPT iterations, and the largest relative difference of the certified totals from
-the base's: a variant that is faster but lands elsewhere is not the same solver.
+IPOPT iterations, the largest relative difference of the certified totals from the
+base's (a variant that is faster but lands elsewhere is not the same solver), and the
+sum of the group's first solves, which build the NLPs (for variants that change the
+build, e.g. CasADi's C code generation:
+``'{"jit": true, "compiler": "shell", "jit_options": {"flags": ["-O0"]}}'``).
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -69,13 +73,23 @@ def child(options: dict) -> None:
 
     rows = []
     for group, problem in _problems():
+        start = time.perf_counter()
         solve_ipopt(problem, seed=0)  # builds every NLP this problem needs
+        first_s = time.perf_counter() - start
         walls, result = [], None
         for _ in range(2):
             result = solve_ipopt(problem, seed=0)
             walls.append(result.wall_time_s)
         total = result.fun if result.success else float("nan")
-        rows.append({"group": group, "wall_s": min(walls), "nit": result.nit, "total_s": total})
+        rows.append(
+            {
+                "group": group,
+                "first_s": first_s,
+                "wall_s": min(walls),
+                "nit": result.nit,
+                "total_s": total,
+            }
+        )
     print(json.dumps(rows))
 
 
@@ -94,7 +108,8 @@ def _summary(rows: list[dict], base: list[dict]) -> str:
         gap = max(abs(r["total_s"] / b["total_s"] - 1.0) for r, b in zip(mine, theirs, strict=True))
         wall = np.median([r["wall_s"] for r in mine]) * 1e3
         nit = int(np.median([r["nit"] for r in mine]))
-        parts.append(f"{group}: {wall:.0f} ms {nit} it, totals {gap:.0e}")
+        first = sum(r["first_s"] for r in mine)
+        parts.append(f"{group}: {wall:.0f} ms {nit} it, totals {gap:.0e}, first {first:.1f} s")
     return " | ".join(parts)
 
 

@@ -19,7 +19,7 @@ class SolverStatus(enum.Enum):
     """How a solve ended. Feasibility is always judged by the exact certificate."""
 
     SUCCESS = "success"  # certified feasible by the certificate
-    INFEASIBLE = "infeasible"  # not certified, and the solver proved no feasible answer exists
+    INFEASIBLE = "infeasible"  # not certified, and the solver finds no feasible answer exists
     NOT_CERTIFIED = "not_certified"  # not certified, infeasibility not shown either
     SOLVER_ERROR = "solver_error"  # the solver failed (exception, no motion)
 
@@ -47,8 +47,9 @@ class RawSolution:
     failed : bool
         The solver itself failed (exception, IPOPT error): status SOLVER_ERROR.
     infeasibility_proven : bool
-        The solver proved that no feasible answer exists (e.g. IPOPT found every
-        relaxation infeasible): an uncertified answer is then INFEASIBLE, else NOT_CERTIFIED.
+        The solver's verdict that no feasible answer exists (IPOPT: every start's
+        relaxation reported infeasible, a local test run from several starts, not a
+        global proof): an uncertified answer is then INFEASIBLE, else NOT_CERTIFIED.
     key_points_mm : ndarray (n + 1, 3) or None
         Where the motion passes the key points when the solver may move some of them
         (a free via point): the certificate then checks the knots of these points

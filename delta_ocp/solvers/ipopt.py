@@ -40,7 +40,7 @@ class IPOPTOptions:
     n_scaled_samples : int, random shapes of the time vector (from the run's seed), each
         scaled exactly onto the rate limits; the cheapest certified one is the first
         start (0: none). When no start certifies, the old 1 + 3 starts on the
-        first-order exchange run too (they alone can prove INFEASIBLE).
+        first-order exchange run too (they alone make an INFEASIBLE verdict).
     n_rate_shapes : int, shapes from the knots' rises over the rate limits (and jittered
         copies), scaled the same way; the cheapest is a second near start (0: none, the
         default; the sweeps' cheap policy uses 256 without upper or random starts)
@@ -91,8 +91,9 @@ def solve(problem: SegmentTimeProblem, options: IPOPTOptions, seed: int) -> RawS
         message=result.message,
         history=result.history,
         info=result.info,
-        # INFEASIBLE from solve_ipopt means every start's finite-point relaxation was
-        # infeasible, which proves the continuous problem infeasible.
+        # INFEASIBLE from solve_ipopt means IPOPT reported every start's finite-point
+        # relaxation infeasible, and a relaxation's infeasibility carries over to the
+        # continuous problem (IPOPT's test is local: hence all starts must agree).
         infeasibility_proven=result.status is SolverStatus.INFEASIBLE,
     )
 

@@ -37,9 +37,10 @@ INFEASIBLE is reported only when IPOPT reports the NLP itself infeasible, from a
 cold start, on every start of the (old path's) multi-start: the NLP constrains finitely many
 points of the continuous limits, so it is a relaxation and its infeasibility
 carries over. IPOPT's detection is local (a warm-started round was seen to report a
-feasible relaxation infeasible), hence the cold re-solve and the agreement of all
-starts. Any other failure to certify is NOT_CERTIFIED, with the least violating
-point found.
+feasible relaxation infeasible, and one cold start of the feasible varied task 33952
+did too, while its other starts certified), hence the cold re-solve and the agreement
+of all starts: strong evidence, not a proof. Any other failure to certify is
+NOT_CERTIFIED, with the least violating point found.
 """
 
 from __future__ import annotations
@@ -469,9 +470,10 @@ def _verdict(
         return _Verdict(
             least,
             SolverStatus.INFEASIBLE,
-            "IPOPT reports the finite-point relaxation infeasible from every start, so no "
-            f"time vector in the bounds meets the limits; x is the least violating point "
-            f"found (max_violation {least.best.violation:.3g})",
+            "IPOPT reports the finite-point relaxation infeasible from every start (a local "
+            "test each time, so evidence rather than proof that no time vector in the bounds "
+            f"meets the limits); x is the least violating point found (max_violation "
+            f"{least.best.violation:.3g})",
         )
     return _Verdict(
         least,
