@@ -44,8 +44,7 @@ than 1e-7 of time.
 ``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
 ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
-**In 3,000 tasks IPOPT missed 1 and the SQP 2** (and neither in 690 tasks of a fourth
-block). History of the runs:
+**In 4,000 tasks IPOPT missed 2 and the SQP 4.** History of the runs:
 
 - First run (the loose solves then the SQP's, so a few tasks differ): 10 misses, the
   SQP 8 and IPOPT 4. 32 of its tasks had a key point on the joint range's end (within
@@ -131,10 +130,22 @@ block). History of the runs:
   SQP's known 30065. Above the reference by its tolerance only: 30249 (both 1.6e-7),
   30656 (SQP 1.9e-7, IPOPT 3.8e-7), 30748 (both 1.2e-7). So all three blocks ran on the
   final code.
-- Tenth pass: block 33000 on ebf9f4d (no solver changed since the ninth pass), in part:
-  two shards on a machine about three times slower than before, stopped by the
-  session's end. 690 tasks were judged (33000-33849 of shard 0, 33004-33527 of shard 1),
-  with no miss. The block's end-of-run checks (coverage, known misses) did not run.
+- Tenth and eleventh passes: block 33000 on ebf9f4d (no solver changed since the ninth
+  pass). The tenth pass judged 690 tasks (33000-33849 of shard 0, 33004-33527 of shard
+  1) with no miss, on a machine about three times slower than before, and was stopped
+  by the session's end; the eleventh judged the other 310 (a scratch loop over the same
+  ``_miss``, on the same code) and found 3 misses, all local optima that the other
+  solver's starts avoid. IPOPT 33952 (16 segments, velocity only, the upper bound cut):
+  31 % above from all four starts (no scaled shape fits the cut box), and from 11 of 12
+  further random starts and the reference's own IPOPT search (the PSO's answer, 4,096
+  scaled shapes); the SQP reaches the optimum from one default start and 8 of those 12.
+  The SQP 33638 (0.58 % above) and 33996 (3.0 % above; 16 segments, all three rates
+  limited) from all five starts, where IPOPT reaches the optimum from all five. In each
+  the straight line between the two answers leaves the limits (the checker's
+  max_violation along it up to 2.8e-2, 0.12 and 0.52).
+  Binding at the SQP's answers of the 310: joint range 82, velocity 224, acceleration
+  80, jerk 53, raised lower bound 116, cut upper bound 81. The block's end-of-run
+  checks ran on neither part as a whole.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
@@ -498,7 +509,7 @@ def test_varied_tasks():
 
 
 #: First seeds of the slow run's blocks of 1,000 tasks: the seventh pass ran the first,
-#: the eighth the second and third, and the tenth pass ran 690 tasks of the fourth
+#: the eighth the second and third, the tenth and eleventh passes the fourth
 #: (``-k "varied_tasks_1000 and 31000"`` runs one block alone).
 SLOW_BLOCKS = (30_000, 31_000, 32_000, 33_000)
 
@@ -523,13 +534,16 @@ def test_varied_tasks_1000(first_seed):
     assert KNOWN_SEEN == {key for key in KNOWN_MISSES if key[0] in TASKS_RUN}, KNOWN_SEEN
 
 
-#: The misses of the slow run's two blocks (seventh and eighth passes of issue 12), kept
+#: The misses of the slow run's blocks (seventh to eleventh passes of issue 12), kept
 #: as strict expected failures (a fix turns them into passes, which fails the run until
 #: this table is updated).
 KNOWN_MISSES = {
     (30_065, "sqp"): "a local optimum 17 % above from all 5 starts (8 random starts find it)",
     (31_016, "ipopt"): "a local optimum 5.2 % above from every start (and 12 random ones)",
     (32_392, "sqp"): "a local optimum 17 % above from all 5 starts",
+    (33_638, "sqp"): "a local optimum 0.58 % above from all 5 starts (IPOPT: the better one)",
+    (33_952, "ipopt"): "a local optimum 31 % above from all 4 starts (and 11 of 12 random ones)",
+    (33_996, "sqp"): "a local optimum 3.0 % above from all 5 starts (IPOPT: the better one)",
 }
 
 
