@@ -136,9 +136,10 @@ than 1e-7 of time.
   by the session's end; the eleventh judged the other 310 (a scratch loop over the same
   ``_miss``, on the same code) and found 3 misses, all local optima that the other
   solver's starts avoid. IPOPT 33952 (16 segments, velocity only, the upper bound cut):
-  31 % above from all four starts (no scaled shape fits the cut box), and from 11 of 12
-  further random starts and the reference's own IPOPT search (the PSO's answer, 4,096
-  scaled shapes); the SQP reaches the optimum from one default start and 8 of those 12.
+  31 % above from all four starts (none of the 256 scaled shapes fits the cut box), and
+  from 11 of 12 further random starts and the reference's own IPOPT search (the PSO's
+  answer, 4,096 scaled shapes); the SQP reaches the optimum from one default start and
+  8 of those 12.
   The SQP 33638 (0.58 % above) and 33996 (3.0 % above; 16 segments, all three rates
   limited) from all five starts, where IPOPT reaches the optimum from all five. In each
   the straight line between the two answers leaves the limits (the checker's
