@@ -437,9 +437,13 @@ TOLERANCE_ONLY: dict[int, list[str]] = {}
 
 def _solver_miss(seed: int, name: str) -> str | None:
     """What went wrong for solver ``name`` on task ``seed``, or None."""
+    return _answer_miss(seed, name, _judged(seed).results[name])
+
+
+def _answer_miss(seed: int, name: str, result) -> str | None:
+    """What is wrong with ``result`` (solver ``name``'s on task ``seed``), or None."""
     judged = _judged(seed)
-    problem, results, reference = judged.problem, judged.results, judged.reference
-    result = results[name]
+    problem, reference = judged.problem, judged.reference
     if result.success and not _certified_independently(problem, result.x):
         return f"{name}: certified x={result.x} fails the independent check"
     if not np.isfinite(reference):  # no point passes: nothing to miss
@@ -558,6 +562,15 @@ def _known_miss(seed: int, solver: str, why: str):
 )
 def test_known_misses(seed, solver):
     miss = _solver_miss(seed, solver)
+    assert miss is None, miss
+
+
+@pytest.mark.parametrize("seed", sorted({seed for seed, _ in KNOWN_MISSES}))
+def test_sqp_then_ipopt_misses_none_of_the_known_misses(seed):
+    """``sqp_ipopt`` (both solvers, IPOPT also from the SQP's answer) reaches the
+    reference on every task where one of them misses (just judged, so cached)."""
+    result = solve(_judged(seed).problem, "sqp_ipopt", seed=seed)
+    miss = _answer_miss(seed, "sqp_ipopt", result)
     assert miss is None, miss
 
 

@@ -45,6 +45,8 @@ BUILTIN_SOLVERS: dict[str, str] = {
     "ipopt": "delta_ocp.solvers.ipopt",
     # the same problem and starts in the segment times alone (peak_sqp/)
     "sqp": "delta_ocp.solvers.sqp",
+    # both, IPOPT also from the SQP's answer: the lower certified answer (sqp_ipopt.py)
+    "sqp_ipopt": "delta_ocp.solvers.sqp_ipopt",
     # free coefficients, a free via point, clearance (segment_nlp/extended.py)
     "ipopt_free": "delta_ocp.solvers.ipopt_free",
     # the free-time optimal control bound (same key points, no spline family)

@@ -1,0 +1,104 @@
+"""Both certified segment-time solvers on one task, the lower certified answer kept.
+
+The SQP on exact peaks (``sqp``) and IPOPT (``ipopt``) each end in a local optimum
+above the reference now and then (varied never-miss run: IPOPT 2 and the SQP 4 of
+4,000 tasks), and never on the same task: from the same starts their paths lead into
+different basins. This solver runs the SQP from the shared start policy, then IPOPT
+from the same starts plus the SQP's certified answer, and keeps the cheaper certified
+answer. IPOPT's own starts run first and unchanged, so its answer is never worse than
+``ipopt``'s and the result never worse than the better of the two. The cost is both
+solves: about IPOPT's plus the SQP's (8-25x cheaper than IPOPT).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..problem import SegmentTimeProblem
+from ..result import OptimizationResult, RawSolution, SolverStatus
+from .registry import SolverSpec
+from .starts import DEFAULT_SCALED_SAMPLES, validate_start_policy
+
+__all__ = ["SPEC", "SQPThenIPOPTOptions"]
+
+
+@dataclass(frozen=True)
+class SQPThenIPOPTOptions:
+    """The start policy both solvers share (``ipopt``'s names and defaults).
+
+    Attributes
+    ----------
+    starts : tuple of tuples, optional, extra initial time vectors (clipped into the bounds)
+    n_scaled_samples : int, random shapes scaled exactly onto the limits (0: none)
+    n_rate_shapes : int, shapes from the knots' rises, scaled the same way (0: none)
+    n_random_starts : int, starts uniform in the box from the run's seed
+    include_upper_start : bool, also start from every t_k at its upper bound
+    """
+
+    starts: tuple[tuple[float, ...], ...] | None = None
+    n_scaled_samples: int = DEFAULT_SCALED_SAMPLES
+    n_rate_shapes: int = 0
+    n_random_starts: int = 3
+    include_upper_start: bool = True
+
+    def __post_init__(self) -> None:
+        validate_start_policy(self)
+
+
+def _policy(options: SQPThenIPOPTOptions, starts) -> dict:
+    return {
+        "starts": starts,
+        "n_scaled_samples": options.n_scaled_samples,
+        "n_rate_shapes": options.n_rate_shapes,
+        "n_random_starts": options.n_random_starts,
+        "include_upper_start": options.include_upper_start,
+    }
+
+
+def _chosen(sqp: OptimizationResult, ipopt: OptimizationResult) -> tuple[str, OptimizationResult]:
+    """The cheaper certified answer (IPOPT on a tie), else IPOPT's (its verdict decides)."""
+    if sqp.success and not (ipopt.success and ipopt.fun <= sqp.fun):
+        return "sqp", sqp
+    return "ipopt", ipopt
+
+
+def solve(problem: SegmentTimeProblem, options: SQPThenIPOPTOptions, seed: int) -> RawSolution:
+    """Run the SQP, then IPOPT also from its answer; return the lower certified answer."""
+    from .registry import solve as certified_solve  # the registry imports this module
+
+    sqp = certified_solve(problem, "sqp", seed=seed, options=_policy(options, options.starts))
+    starts = options.starts
+    if sqp.success:  # IPOPT's own starts first, unchanged, then the SQP's answer
+        starts = (*(starts or ()), tuple(float(t) for t in sqp.x))
+    ipopt = certified_solve(problem, "ipopt", seed=seed, options=_policy(options, starts))
+    name, best = _chosen(sqp, ipopt)
+    verdicts = {"sqp": sqp, "ipopt": ipopt}
+    message = f"{name}'s answer kept; " + "; ".join(
+        f"{key}: {result.status.value}, {result.fun:.9g} s"
+        + ("" if result.success else f" ({result.message})")
+        for key, result in verdicts.items()
+    )
+    info = {
+        "chosen": name,
+        **{f"{key}_total_s": float(result.fun) for key, result in verdicts.items()},
+        **{f"{key}_wall_time_s": result.wall_time_s for key, result in verdicts.items()},
+    }
+    if best.status is SolverStatus.SOLVER_ERROR:  # neither gave a motion to certify
+        return RawSolution.failure(message, info=info)
+    return RawSolution.from_segment_times(
+        problem,
+        best.x,
+        nit=sqp.nit + ipopt.nit,
+        nfev=sqp.nfev + ipopt.nfev,
+        message=message,
+        info=info,
+        infeasibility_proven=ipopt.status is SolverStatus.INFEASIBLE and not sqp.success,
+    )
+
+
+SPEC = SolverSpec(
+    name="sqp_ipopt",
+    label="SQP, then IPOPT from its answer",
+    options_type=SQPThenIPOPTOptions,
+    solve=solve,
+)

@@ -1,0 +1,72 @@
+"""``sqp_ipopt``: both certified solvers, IPOPT also from the SQP's answer, the lower kept.
+
+Its reach on the tasks where one solver alone misses is tested against the varied
+run's independent reference (``test_never_miss_varied``); here: the paper's optima,
+never worse than either solver alone, the verdicts of an infeasible box and of a
+family the SQP cannot solve, and its options.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import independent_violation
+from test_solver_comparison import random_problem
+from test_sqp import PAPER_CASES, _committed_ipopt_totals
+
+import delta_ocp as dk
+from delta_ocp.problem import paper_problem
+from delta_ocp.solvers.registry import solve, solver_spec
+
+
+@pytest.mark.parametrize("case", sorted(PAPER_CASES))
+def test_paper_cases_reach_the_committed_ipopt_optimum(case):
+    problem = paper_problem(**PAPER_CASES[case])
+    result = solve(problem, "sqp_ipopt", seed=0)
+    assert result.success, result.message
+    assert independent_violation(problem, result.x) <= 1e-9 + 1e-11
+    assert result.fun == pytest.approx(_committed_ipopt_totals()[case], rel=1e-9)
+
+
+def test_never_worse_than_either_solver_alone():
+    """Seeded random tasks: the answer is the lower of the two, or lower still."""
+    rng = np.random.default_rng(2025)
+    for seed in range(4):
+        problem = random_problem(rng)
+        both = solve(problem, "sqp_ipopt", seed=seed)
+        alone = [solve(problem, name, seed=seed) for name in ("sqp", "ipopt")]
+        assert both.success, both.message
+        assert independent_violation(problem, both.x) <= 1e-9 + 1e-11
+        assert both.fun <= min(r.fun for r in alone if r.success)
+        assert both.info["chosen"] in {"sqp", "ipopt"}
+        assert both.info["sqp_total_s"] == alone[0].fun
+
+
+def test_infeasible_box_is_ipopts_verdict():
+    # 30 ms per segment is far too short for 10 rad/s: every point of the box violates,
+    # the SQP ends not certified and IPOPT reports every start's relaxation infeasible.
+    problem = paper_problem(time_bounds_s=(0.01, 0.03))
+    result = solve(problem, "sqp_ipopt", seed=0)
+    assert solve(problem, "ipopt", seed=0).status is dk.SolverStatus.INFEASIBLE
+    assert result.status is dk.SolverStatus.INFEASIBLE
+    assert not result.success
+
+
+def test_free_family_is_a_solver_error_with_both_reasons():
+    """Both need a square family (``ipopt_free`` solves free ones): the message says why."""
+    problem = dk.SegmentTimeProblem(
+        paper_problem().key_points_mm, dk.KinematicLimits(10.0), degrees=(4, 4, 4, 4)
+    )
+    result = solve(problem, "sqp_ipopt", seed=0)
+    assert result.status is dk.SolverStatus.SOLVER_ERROR
+    assert "sqp: solver_error" in result.message and "ipopt: solver_error" in result.message
+    assert "square family" in result.message and "DegreeSequenceError" in result.message
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("n_random_starts", -1), ("include_upper_start", "yes"), ("max_iterations", 5)],
+)
+def test_bad_options_name_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        solver_spec("sqp_ipopt").options({field: value})
