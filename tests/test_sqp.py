@@ -185,10 +185,11 @@ def _committed_ipopt_totals():
     return {r["case"]: float(r["total_time_s"]) for r in rows}
 
 
+@pytest.mark.parametrize("solver", ["sqp", "sqp_ipopt"])
 @pytest.mark.parametrize("case", sorted(PAPER_CASES))
-def test_paper_cases_reach_the_committed_ipopt_optimum(case):
+def test_paper_cases_reach_the_committed_ipopt_optimum(case, solver):
     problem = paper_problem(**PAPER_CASES[case])
-    result = solve(problem, "sqp", seed=0)
+    result = solve(problem, solver, seed=0)
     assert result.success, result.message
     assert independent_violation(problem, result.x) <= 1e-9 + 1e-11
     assert result.fun == pytest.approx(_committed_ipopt_totals()[case], rel=1e-9)
@@ -266,11 +267,12 @@ def test_same_starts_as_ipopt():
     )
 
 
-def test_free_family_is_a_clear_solver_error():
+@pytest.mark.parametrize("solver", ["sqp", "sqp_ipopt"])
+def test_free_family_is_a_clear_solver_error(solver):
     problem = dk.SegmentTimeProblem(
         paper_problem().key_points_mm, dk.KinematicLimits(10.0), degrees=(4, 4, 4, 4)
     )
-    result = solve(problem, "sqp", seed=0)
+    result = solve(problem, solver, seed=0)
     assert result.status is dk.SolverStatus.SOLVER_ERROR
     assert "square family" in result.message and "ipopt_free" in result.message
 

@@ -1,9 +1,9 @@
 """``sqp_ipopt``: both certified solvers, IPOPT also from the SQP's answer, the lower kept.
 
 Its reach on the tasks where one solver alone misses is tested against the varied
-run's independent reference (``test_never_miss_varied``); here: the paper's optima,
-never worse than either solver alone, the verdicts of an infeasible box and of a
-family the SQP cannot solve, and its options.
+run's independent reference (``test_never_miss_varied``), its paper optima beside the
+SQP's (``test_sqp``, with the error on a family neither can solve); here: never worse than
+either solver alone, the verdict of an infeasible box, and its options.
 """
 
 from __future__ import annotations
@@ -12,20 +12,10 @@ import numpy as np
 import pytest
 from conftest import independent_violation
 from test_solver_comparison import random_problem
-from test_sqp import PAPER_CASES, _committed_ipopt_totals
 
 import delta_ocp as dk
 from delta_ocp.problem import paper_problem
 from delta_ocp.solvers.registry import solve, solver_spec
-
-
-@pytest.mark.parametrize("case", sorted(PAPER_CASES))
-def test_paper_cases_reach_the_committed_ipopt_optimum(case):
-    problem = paper_problem(**PAPER_CASES[case])
-    result = solve(problem, "sqp_ipopt", seed=0)
-    assert result.success, result.message
-    assert independent_violation(problem, result.x) <= 1e-9 + 1e-11
-    assert result.fun == pytest.approx(_committed_ipopt_totals()[case], rel=1e-9)
 
 
 def test_never_worse_than_either_solver_alone():
@@ -50,17 +40,6 @@ def test_infeasible_box_is_ipopts_verdict():
     assert solve(problem, "ipopt", seed=0).status is dk.SolverStatus.INFEASIBLE
     assert result.status is dk.SolverStatus.INFEASIBLE
     assert not result.success
-
-
-def test_free_family_is_a_solver_error_with_both_reasons():
-    """Both need a square family (``ipopt_free`` solves free ones): the message says why."""
-    problem = dk.SegmentTimeProblem(
-        paper_problem().key_points_mm, dk.KinematicLimits(10.0), degrees=(4, 4, 4, 4)
-    )
-    result = solve(problem, "sqp_ipopt", seed=0)
-    assert result.status is dk.SolverStatus.SOLVER_ERROR
-    assert "sqp: solver_error" in result.message and "ipopt: solver_error" in result.message
-    assert "square family" in result.message and "DegreeSequenceError" in result.message
 
 
 @pytest.mark.parametrize(
