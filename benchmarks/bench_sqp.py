@@ -1,7 +1,7 @@
 """The peak SQP against IPOPT, side by side, by number of segments.
 
 Run: python benchmarks/bench_sqp.py [--repeats 5] [--segments 4 6 8 12 16] [--tasks 2]
-                                    [--cold] [--instructions]
+                                    [--cold] [--instructions] [--both]
 
 Both solvers run their default policy from the same five starts (the cheapest of 256
 exactly scaled shapes, the upper bounds, three seeded random points) to a point the
@@ -12,6 +12,9 @@ and is printed apart); the lines give both medians and minima, the ratio of the
 medians, both certified totals and their relative difference, and the SQP's iterations
 per start. The summary takes the median per segment count. ``--cold`` also times a
 first solve in a fresh process for each (imports and IPOPT's build included).
+``--both`` alternates ``sqp_ipopt`` (the SQP, then IPOPT from the same starts and the
+SQP's answer, the lower kept) with them: its median, its ratio to IPOPT's and its total
+against IPOPT's.
 
 ``--instructions`` (needs valgrind) counts the SQP's instructions per warm solve under
 callgrind, for every problem: a process making one warm-up solve and then three more,
@@ -87,21 +90,21 @@ def print_instruction_counts(specs) -> None:
         print(f"  {n:2d} segments: median {np.median(counts) / 1e6:.1f} M")
 
 
-def measure(label: str, problem, repeats: int) -> dict:
-    """Alternate the two solvers; print one line; return medians and totals."""
+def measure(label: str, problem, repeats: int, solvers=SOLVERS) -> dict:
+    """Alternate the solvers; print one line; return medians and totals."""
     first = {}
-    for solver in SOLVERS:  # warm-up: IPOPT builds its NLPs here, the SQP imports SciPy
+    for solver in solvers:  # warm-up: IPOPT builds its NLPs here, the SQP imports SciPy
         start = time.perf_counter()
         solve(problem, solver, seed=0)
         first[solver] = time.perf_counter() - start
-    walls = {solver: [] for solver in SOLVERS}
+    walls = {solver: [] for solver in solvers}
     results = {}
     for _ in range(repeats):
-        for solver in SOLVERS:
+        for solver in solvers:
             start = time.perf_counter()
             results[solver] = solve(problem, solver, seed=0)
             walls[solver].append(time.perf_counter() - start)
-    med = {s: float(np.median(walls[s])) for s in SOLVERS}
+    med = {s: float(np.median(walls[s])) for s in solvers}
     ipopt, sqp = results["ipopt"], results["sqp"]
     gap = (sqp.fun - ipopt.fun) / ipopt.fun if ipopt.success and sqp.success else np.nan
     print(
@@ -110,10 +113,21 @@ def measure(label: str, problem, repeats: int) -> dict:
         f"SQP {med['sqp'] * 1e3:6.1f} ms (min {min(walls['sqp']) * 1e3:6.1f})  "
         f"x{med['ipopt'] / med['sqp']:5.1f}  totals {ipopt.fun:.10f} / {sqp.fun:.10f} "
         f"({ipopt.status.value}/{sqp.status.value}, SQP - IPOPT {gap:+.1e})  "
-        f"SQP iterations {sqp.info['iterations']}",
+        f"SQP iterations {sqp.info['iterations']}" + _both_line(results, med),
         flush=True,
     )
     return {"n": problem.n_segments, **med, "gap": gap}
+
+
+def _both_line(results: dict, med: dict) -> str:
+    if "sqp_ipopt" not in results:
+        return ""
+    both, ipopt = results["sqp_ipopt"], results["ipopt"]
+    gap = (both.fun - ipopt.fun) / ipopt.fun if ipopt.success and both.success else np.nan
+    return (
+        f"  both {med['sqp_ipopt'] * 1e3:7.1f} ms (x{med['sqp_ipopt'] / med['ipopt']:4.2f} "
+        f"of IPOPT), {both.info.get('chosen')} kept, both - IPOPT {gap:+.1e}"
+    )
 
 
 def cold_first_solve(solver: str) -> float:
@@ -134,24 +148,30 @@ def main() -> None:
     parser.add_argument(
         "--instructions", action="store_true", help="also count the SQP under callgrind"
     )
+    parser.add_argument("--both", action="store_true", help="also time solver sqp_ipopt")
     args = parser.parse_args()
     warnings.simplefilter("ignore", RuntimeWarning)
     print(machine())
+    solvers = (*SOLVERS, "sqp_ipopt") if args.both else SOLVERS
     rows = [
-        measure(name, paper_problem(**kwargs), args.repeats) for name, kwargs in PAPER_CASES.items()
+        measure(name, paper_problem(**kwargs), args.repeats, solvers)
+        for name, kwargs in PAPER_CASES.items()
     ]
     for n in args.segments:
         for seed in range(args.tasks):
-            rows.append(measure(f"random task {seed}", random_task(n, seed), args.repeats))
+            task = random_task(n, seed)
+            rows.append(measure(f"random task {seed}", task, args.repeats, solvers))
     print("\nmedian over the problems of each segment count (ms):")
     for n in sorted({row["n"] for row in rows}):
         group = [row for row in rows if row["n"] == n]
         ipopt = np.median([row["ipopt"] for row in group]) * 1e3
         sqp = np.median([row["sqp"] for row in group]) * 1e3
         worst = np.nanmax([row["gap"] for row in group])
+        both = np.median([row["sqp_ipopt"] for row in group]) * 1e3 if args.both else np.nan
         print(
             f"  {n:2d} segments ({len(group)} problems): IPOPT {ipopt:7.1f}  SQP {sqp:6.1f}  "
             f"ratio {ipopt / sqp:5.1f}  largest (SQP - IPOPT) / IPOPT {worst:+.1e}"
+            + (f"  both {both:7.1f} (x{both / ipopt:4.2f} of IPOPT)" if args.both else "")
         )
     if args.cold:
         print("\nfirst solve in a fresh process (paper, t >= 0.01 s; imports and builds included):")
