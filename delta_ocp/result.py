@@ -19,7 +19,7 @@ class SolverStatus(enum.Enum):
     """How a solve ended. Feasibility is always judged by the exact certificate."""
 
     SUCCESS = "success"  # certified feasible by the certificate
-    INFEASIBLE = "infeasible"  # not certified, and the solver finds no feasible answer exists
+    INFEASIBLE = "infeasible"  # not certified, and the solver's verdict: no feasible answer
     NOT_CERTIFIED = "not_certified"  # not certified, infeasibility not shown either
     SOLVER_ERROR = "solver_error"  # the solver failed (exception, no motion)
 

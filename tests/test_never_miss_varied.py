@@ -567,8 +567,8 @@ def test_known_misses(seed, solver):
 
 @pytest.mark.parametrize("seed", sorted({seed for seed, _ in KNOWN_MISSES}))
 def test_sqp_then_ipopt_misses_none_of_the_known_misses(seed):
-    """``sqp_ipopt`` (both solvers, IPOPT also from the SQP's answer) reaches the
-    reference on every task where one of them misses (just judged, so cached)."""
+    """``sqp_ipopt`` (both solvers, the lower answer kept) reaches the reference on
+    every task where one of them misses (just judged, so cached)."""
     result = solve(_judged(seed).problem, "sqp_ipopt", seed=seed)
     miss = _answer_miss(seed, "sqp_ipopt", result)
     assert miss is None, miss

@@ -1,4 +1,4 @@
-"""``sqp_ipopt``: both certified solvers, IPOPT also from the SQP's answer, the lower kept.
+"""``sqp_ipopt``: both certified solvers from the same starts, the lower answer kept.
 
 Its reach on the tasks where one solver alone misses is tested against the varied
 run's independent reference (``test_never_miss_varied``), its paper optima beside the
@@ -19,7 +19,7 @@ from delta_ocp.solvers.registry import solve, solver_spec
 
 
 def test_never_worse_than_either_solver_alone():
-    """Seeded random tasks: the answer is the lower of the two, or lower still."""
+    """Seeded random tasks: the answer is the lower of the two, bit for bit."""
     rng = np.random.default_rng(2025)
     for seed in range(4):
         problem = random_problem(rng)
@@ -27,7 +27,7 @@ def test_never_worse_than_either_solver_alone():
         alone = [solve(problem, name, seed=seed) for name in ("sqp", "ipopt")]
         assert both.success, both.message
         assert independent_violation(problem, both.x) <= 1e-9 + 1e-11
-        assert both.fun <= min(r.fun for r in alone if r.success)
+        assert both.fun == min(r.fun for r in alone if r.success)
         assert both.info["chosen"] in {"sqp", "ipopt"}
         assert both.info["sqp_total_s"] == alone[0].fun
 

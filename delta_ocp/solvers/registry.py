@@ -45,7 +45,7 @@ BUILTIN_SOLVERS: dict[str, str] = {
     "ipopt": "delta_ocp.solvers.ipopt",
     # the same problem and starts in the segment times alone (peak_sqp/)
     "sqp": "delta_ocp.solvers.sqp",
-    # both, IPOPT also from the SQP's answer: the lower certified answer (sqp_ipopt.py)
+    # both of the above from the same starts, the lower certified answer kept
     "sqp_ipopt": "delta_ocp.solvers.sqp_ipopt",
     # free coefficients, a free via point, clearance (segment_nlp/extended.py)
     "ipopt_free": "delta_ocp.solvers.ipopt_free",

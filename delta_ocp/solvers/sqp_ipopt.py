@@ -2,12 +2,13 @@
 
 The SQP on exact peaks (``sqp``) and IPOPT (``ipopt``) each end in a local optimum
 above the reference now and then (varied never-miss run: IPOPT 2 and the SQP 4 of
-4,000 tasks), and never on the same task: from the same starts their paths lead into
-different basins. This solver runs the SQP from the shared start policy, then IPOPT
-from the same starts plus the SQP's certified answer, and keeps the cheaper certified
-answer. IPOPT's own starts run first and unchanged, so its answer is never worse than
-``ipopt``'s and the result never worse than the better of the two. The cost is both
-solves: about IPOPT's plus the SQP's (8-25x cheaper than IPOPT).
+4,000 tasks), but never both on one task of that run: from the same starts their paths
+lead into different basins. This solver runs both, each exactly as its own registry
+entry does (same start policy, same seed), and keeps the cheaper certified answer, so
+it is never worse than either. IPOPT is not also started from the SQP's answer: that
+would spare IPOPT's fallback to its old starts whenever the SQP certifies, and so lose
+this guarantee. The cost is both solves, about 1.1-1.3x IPOPT's (``bench_sqp.py
+--both``).
 """
 
 from __future__ import annotations
@@ -45,9 +46,9 @@ class SQPThenIPOPTOptions:
         validate_start_policy(self)
 
 
-def _policy(options: SQPThenIPOPTOptions, starts) -> dict:
+def _policy(options: SQPThenIPOPTOptions) -> dict:
     return {
-        "starts": starts,
+        "starts": options.starts,
         "n_scaled_samples": options.n_scaled_samples,
         "n_rate_shapes": options.n_rate_shapes,
         "n_random_starts": options.n_random_starts,
@@ -63,14 +64,12 @@ def _chosen(sqp: OptimizationResult, ipopt: OptimizationResult) -> tuple[str, Op
 
 
 def solve(problem: SegmentTimeProblem, options: SQPThenIPOPTOptions, seed: int) -> RawSolution:
-    """Run the SQP, then IPOPT also from its answer; return the lower certified answer."""
+    """Run the SQP, then IPOPT, from the same starts; return the lower certified answer."""
     from .registry import solve as certified_solve  # the registry imports this module
 
-    sqp = certified_solve(problem, "sqp", seed=seed, options=_policy(options, options.starts))
-    starts = options.starts
-    if sqp.success:  # IPOPT's own starts first, unchanged, then the SQP's answer
-        starts = (*(starts or ()), tuple(float(t) for t in sqp.x))
-    ipopt = certified_solve(problem, "ipopt", seed=seed, options=_policy(options, starts))
+    policy = _policy(options)
+    sqp = certified_solve(problem, "sqp", seed=seed, options=policy)
+    ipopt = certified_solve(problem, "ipopt", seed=seed, options=policy)
     name, best = _chosen(sqp, ipopt)
     verdicts = {"sqp": sqp, "ipopt": ipopt}
     message = f"{name}'s answer kept; " + "; ".join(
@@ -98,7 +97,7 @@ def solve(problem: SegmentTimeProblem, options: SQPThenIPOPTOptions, seed: int) 
 
 SPEC = SolverSpec(
     name="sqp_ipopt",
-    label="SQP, then IPOPT from its answer",
+    label="SQP and IPOPT, the lower kept",
     options_type=SQPThenIPOPTOptions,
     solve=solve,
 )
