@@ -12,8 +12,8 @@ and is printed apart); the lines give both medians and minima, the ratio of the
 medians, both certified totals and their relative difference, and the SQP's iterations
 per start. The summary takes the median per segment count. ``--cold`` also times a
 first solve in a fresh process for each (imports and IPOPT's build included).
-``--both`` alternates ``sqp_ipopt`` (the SQP, then IPOPT from the same starts and the
-SQP's answer, the lower kept) with them: its median, its ratio to IPOPT's and its total
+``--both`` alternates ``sqp_ipopt`` (both solvers from the same starts, the lower
+certified answer kept) with them: its median, its ratio to IPOPT's and its total
 against IPOPT's.
 
 ``--instructions`` (needs valgrind) counts the SQP's instructions per warm solve under

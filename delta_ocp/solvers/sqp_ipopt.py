@@ -13,11 +13,12 @@ this guarantee. The cost is both solves, about 1.1-1.3x IPOPT's (``bench_sqp.py
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 from ..problem import SegmentTimeProblem
 from ..result import OptimizationResult, RawSolution, SolverStatus
 from .registry import SolverSpec
+from .registry import solve as certified_solve
 from .starts import DEFAULT_SCALED_SAMPLES, validate_start_policy
 
 __all__ = ["SPEC", "SQPThenIPOPTOptions"]
@@ -46,16 +47,6 @@ class SQPThenIPOPTOptions:
         validate_start_policy(self)
 
 
-def _policy(options: SQPThenIPOPTOptions) -> dict:
-    return {
-        "starts": options.starts,
-        "n_scaled_samples": options.n_scaled_samples,
-        "n_rate_shapes": options.n_rate_shapes,
-        "n_random_starts": options.n_random_starts,
-        "include_upper_start": options.include_upper_start,
-    }
-
-
 def _chosen(sqp: OptimizationResult, ipopt: OptimizationResult) -> tuple[str, OptimizationResult]:
     """The cheaper certified answer (IPOPT on a tie), else IPOPT's (its verdict decides)."""
     if sqp.success and not (ipopt.success and ipopt.fun <= sqp.fun):
@@ -65,9 +56,7 @@ def _chosen(sqp: OptimizationResult, ipopt: OptimizationResult) -> tuple[str, Op
 
 def solve(problem: SegmentTimeProblem, options: SQPThenIPOPTOptions, seed: int) -> RawSolution:
     """Run the SQP, then IPOPT, from the same starts; return the lower certified answer."""
-    from .registry import solve as certified_solve  # the registry imports this module
-
-    policy = _policy(options)
+    policy = asdict(options)  # exactly the start policy of sqp and ipopt
     sqp = certified_solve(problem, "sqp", seed=seed, options=policy)
     ipopt = certified_solve(problem, "ipopt", seed=seed, options=policy)
     name, best = _chosen(sqp, ipopt)
