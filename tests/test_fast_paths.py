@@ -10,7 +10,13 @@ from delta_ocp.check.peaks import exact_peaks
 from delta_ocp.errors import DegreeSequenceError
 from delta_ocp.trajectory.spline_system import solve_coefficients
 
-SEQUENCES = [(4, 3, 3, 4), (4, 3, 4), (3, 5, 3), (5,)]
+#: Where the two free coefficients sit decides the sweep: both in one segment (3-5-3,
+#: the first 5-3-3-3, the last 3-3-5 with no backward segment, a single quintic), or
+#: apart at the ends (4-...-4, long or short) or inside (3-4-4-3).
+SEQUENCES = [
+    (4, 3, 3, 4), (4, 3, 4), (3, 5, 3), (5,), (5, 3, 3, 3), (3, 3, 5), (3, 4, 4, 3),
+    (4, *(3,) * 6, 4),
+]  # fmt: skip
 
 
 def _wide_times(rng, batch, n):
@@ -18,12 +24,14 @@ def _wide_times(rng, batch, n):
     return np.exp(rng.uniform(np.log(0.01), 0.0, (batch, n)))
 
 
+@pytest.mark.parametrize("batch", [1, 400])
 @pytest.mark.parametrize("degrees", SEQUENCES)
-def test_condensed_solve_matches_lu(degrees):
+def test_condensed_solve_matches_lu(degrees, batch):
     rng = np.random.default_rng(20240601)
     n = len(degrees)
     knots = rng.uniform(-1.5, 1.5, (n + 1, 3))
-    times = _wide_times(rng, 400, n)
+    knots[:, 2] = knots[0, 2]  # a joint that stays put: zero rises, signed zeros
+    times = _wide_times(rng, batch, n)
     lu = solve_coefficients(times, knots, degrees, method="lu")
     fast = solve_coefficients(times, knots, degrees, method="condensed")
     default = solve_coefficients(times, knots, degrees)

@@ -413,56 +413,92 @@ def prepare_knots(knots_rad, degrees=DEFAULT_DEGREES) -> PreparedKnots:
 def _solve_condensed(
     plan: _CondensedPlan, times: np.ndarray, knots: np.ndarray, constants=None
 ) -> np.ndarray:
-    """Return (B, n, D + 1, J) coefficients by segment-wise elimination (see module doc)."""
+    """Return (B, n, D + 1, J) coefficients by segment-wise elimination (see module doc).
+
+    Every product of matrices goes through BLAS (``matmul``), as in the first version of
+    this solve, whose bits the exchange loops and the never-miss runs were measured on:
+    BLAS fuses multiply and add, so the same sums written out would round differently.
+    """
     batch, n, joints, meet = times.shape[0], plan.n_segments, knots.shape[1], plan.meet
     if times.ndim != 2 or times.shape[1] != n:
         raise ValueError(f"segment_times_s must have shape (B, {n}), got {times.shape}")
     rise, start_position, drive = constants or _knot_constants(plan, knots)
+    states, residual = _swept_states(plan, times, drive)
+    free = _free_coefficients(residual, joints)
+    # Stored powers-first, (D + 1, B, n, J), and returned as a (B, n, D + 1, J) view:
+    # exact_peaks wants one contiguous row per power and then needs no copy.
+    store = np.zeros((plan.max_degree + 1, batch, n, joints))
+    store[0] = start_position
+    # (c1, c2) of every segment: its swept state, affine in the free pair; one product
+    # per batch member, of all segments' homogeneous parts (2 n, 2) with its pair (2, J).
+    homogeneous = np.ascontiguousarray(states[:, :, joints:].transpose(3, 0, 1, 2))
+    start = np.matmul(homogeneous.reshape(batch, 2 * n, 2), free).reshape(batch, n, 2, joints)
+    start += states[:, :, :joints].transpose(3, 0, 1, 2)
+    store[1:3] = start.transpose(2, 0, 1, 3)
+    store[plan.free_power, :, plan.free_segment] = free.transpose(1, 0, 2)
+    cubic = store[3]
+    np.subtract(rise, store[1], out=cubic)
+    cubic -= store[2]
+    cubic -= plan.free_to_segment @ free
+    if meet < n:  # the backward segments, from r(u) to q(s) = r(1 - s), in one product
+        backward = store[:, :, meet:]
+        shape = backward.shape
+        backward[...] = (plan.reverse @ backward.reshape(shape[0], -1)).reshape(shape)
+    return store.transpose(1, 2, 0, 3)
+
+
+def _swept_states(plan: _CondensedPlan, times: np.ndarray, drive: np.ndarray):
+    """Return the sweep's start states (n, 2, J + 2, B) and its residual (2, J + 2, B).
+
+    The batch axis is last so that every operation is one long contiguous loop.
+    """
+    batch, n = times.shape
     # The next segment's (c1, c2) = (v t, a t^2 / 2) come from this one's q'(1) / t_k and
     # q''(1) / t_k^2: its normalised end derivatives scaled by (r, r^2 / 2), r = t_to / t_from.
-    ratio = times[:, plan.numerator] / times[:, plan.denominator]
-    scale = np.empty((batch, len(plan.numerator), 2, 1))
-    scale[:, :, 0, 0] = ratio
-    np.multiply(ratio, ratio, out=scale[:, :, 1, 0])
-    scale[:, :, 1] *= 0.5
-    states = np.zeros((batch, n, 2, joints + 2))
+    by_segment = times.T
+    scale = np.empty((len(plan.numerator), 2, 1, batch))
+    ratio = scale[:, 0, 0]
+    np.divide(by_segment[plan.numerator], by_segment[plan.denominator], out=ratio)
+    np.multiply(ratio, ratio, out=scale[:, 1, 0])
+    scale[:, 1] *= 0.5
+    drive = drive[..., None]  # (n, 2, J + 2, 1)
+    states = np.zeros((n, 2, drive.shape[2], batch))
     for origin, target, column in plan.steps:
-        end = _STATE_MAP @ states[:, origin]
+        end = _mapped(states[origin])
         end += drive[origin]
-        np.multiply(end, scale[:, column], out=states[:, target])
-    # Residual of the two conditions at the meeting knot, (B, 2, J + 2): zero end velocity
+        np.multiply(end, scale[column], out=states[target])
+    # Residual of the two conditions at the meeting knot, (2, J + 2, B): zero end velocity
     # and acceleration at a path end, else the same velocity and acceleration both sides:
     # q'_f(1) / t_{m-1} = -r'_b(1) / t_m and q''_f(1) / t_{m-1}^2 = r''_b(1) / t_m^2.
+    meet = plan.meet
     if 0 < meet < n:
-        residual = _STATE_MAP @ states[:, meet - 1] + drive[meet - 1]
-        backward = _STATE_MAP @ states[:, meet] + drive[meet]
-        backward *= scale[:, -1] * _MATCH_SIGN
+        residual = _mapped(states[meet - 1])
+        residual += drive[meet - 1]
+        backward = _mapped(states[meet])
+        backward += drive[meet]
+        backward *= scale[-1] * _MATCH_SIGN[:, :, None]
         residual += backward
     else:
         edge = n - 1 if meet == n else 0
-        residual = _STATE_MAP @ states[:, edge] + drive[edge]
-    # Closed-form 2 x 2 solve per batch member: free = -adj(H) E / det(H).
-    homogeneous = residual[:, :, joints:].reshape(batch, 4)
-    det = homogeneous[:, 0] * homogeneous[:, 3] - homogeneous[:, 1] * homogeneous[:, 2]
-    adjugate = (homogeneous[:, _ADJUGATE_ORDER] * _ADJUGATE_SIGN).reshape(batch, 2, 2)
-    free = adjugate @ residual[:, :, :joints]
-    free /= det[:, None, None]
+        residual = _mapped(states[edge])
+        residual += drive[edge]
+    return states, residual
 
-    # Stored powers-first, (D + 1, B, n, J), and returned as a (B, n, D + 1, J) view:
-    # exact_peaks wants one contiguous row per power and then needs no copy.
-    local = np.zeros((plan.max_degree + 1, batch, n, joints)).transpose(1, 2, 0, 3)
-    local[:, :, 0] = start_position
-    start = local[:, :, 1:3]
-    np.matmul(states[..., joints:], free[:, None], out=start)
-    start += states[..., :joints]
-    local[:, plan.free_segment, plan.free_power] = free
-    cubic = local[:, :, 3]
-    np.subtract(rise, start[:, :, 0], out=cubic)
-    cubic -= start[:, :, 1]
-    cubic -= plan.free_to_segment @ free
-    if meet < n:
-        local[:, meet:] = plan.reverse @ local[:, meet:]
-    return local
+
+def _mapped(state: np.ndarray) -> np.ndarray:
+    """``_STATE_MAP @ state`` for a state (2, ...), as one matrix product."""
+    return (_STATE_MAP @ state.reshape(2, -1)).reshape(state.shape)
+
+
+def _free_coefficients(residual: np.ndarray, joints: int) -> np.ndarray:
+    """Closed-form 2 x 2 solve per batch member: free = -adj(H) E / det(H), (B, 2, J)."""
+    homogeneous = residual[:, joints:].reshape(4, -1)  # h0 h1 / h2 h3, each (B,)
+    det = homogeneous[0] * homogeneous[3] - homogeneous[1] * homogeneous[2]
+    adjugate = (homogeneous[_ADJUGATE_ORDER] * _ADJUGATE_SIGN[:, None]).T.reshape(-1, 2, 2)
+    particular = np.ascontiguousarray(residual[:, :joints].transpose(2, 0, 1))
+    free = adjugate @ particular
+    free /= det[:, None, None]
+    return free
 
 
 #: q'(1) and q''(1) of a segment per unit rise q_{k+1} - q_k, with c3 eliminated.
