@@ -5,7 +5,9 @@ Run: python benchmarks/bench_ipopt_options.py [--rounds 2] [--variant JSON ...]
 Each variant is a JSON object of nlpsol options added to ``IPOPT_OPTIONS`` (the cold
 and the warm solvers both get them), e.g. ``'{"ipopt.mu_oracle": "probing"}'``. A
 key prefixed ``warm.`` goes to the warm solver only (``WARM_START_OPTIONS``), e.g.
-``'{"warm.ipopt.mu_strategy": "monotone"}'``. The default variants are the ones
+``'{"warm.ipopt.mu_strategy": "monotone"}'``; a key prefixed ``solve.`` is a keyword
+of ``solve_ipopt`` instead (the NLP's shape or the start policy), e.g.
+``'{"solve.n_grid_intervals": 1}'``. The default variants are the ones
 measured in the seventh pass of issue 12. Every round
 runs the base and then each variant, each in a new Python process (the NLP is built
 with the options, so a process serves one variant), with CasADi's OpenBLAS on one
@@ -41,6 +43,8 @@ DEFAULT_VARIANTS = (
 
 #: Prefix of a variant's key that applies to the warm solver only (the exchange's re-solves).
 WARM_ONLY = "warm."
+#: Prefix of a variant's key that is a keyword argument of ``solve_ipopt``.
+SOLVE_KEYWORD = "solve."
 
 GROUPS = ("paper", "random 4", "random 8", "random 16")
 
@@ -64,8 +68,11 @@ def child(options: dict) -> None:
     warnings.simplefilter("ignore")
     from delta_ocp.solvers.segment_nlp import build
 
+    keywords = {"seed": 0}
     for key, value in options.items():
-        if key.startswith(WARM_ONLY):
+        if key.startswith(SOLVE_KEYWORD):
+            keywords[key.removeprefix(SOLVE_KEYWORD)] = value
+        elif key.startswith(WARM_ONLY):
             build.WARM_START_OPTIONS[key.removeprefix(WARM_ONLY)] = value
         else:
             build.IPOPT_OPTIONS[key] = value
@@ -74,11 +81,11 @@ def child(options: dict) -> None:
     rows = []
     for group, problem in _problems():
         start = time.perf_counter()
-        solve_ipopt(problem, seed=0)  # builds every NLP this problem needs
+        solve_ipopt(problem, **keywords)  # builds every NLP this problem needs
         first_s = time.perf_counter() - start
         walls, result = [], None
         for _ in range(2):
-            result = solve_ipopt(problem, seed=0)
+            result = solve_ipopt(problem, **keywords)
             walls.append(result.wall_time_s)
         total = result.fun if result.success else float("nan")
         rows.append(
