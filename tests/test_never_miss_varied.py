@@ -39,12 +39,13 @@ of the limits, above it there (``floor_judgement``): near a degenerate or
 ill-conditioned constraint the reference's 1e-9 of tolerance alone can be worth more
 than 1e-7 of time.
 
-``pytest -m slow -k varied_tasks_1000`` runs four blocks of 1,000 tasks (seeds
-30000-33999; ``-k "varied_tasks_1000 and 31000"`` one of them);
+``pytest -m slow -k varied_tasks_1000`` runs five blocks of 1,000 tasks (seeds
+30000-34999; ``-k "varied_tasks_1000 and 31000"`` one of them);
 ``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
 ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
-**In 4,000 tasks IPOPT missed 2 and the SQP 4.** History of the runs:
+**In 5,000 tasks IPOPT missed 3 and the SQP 6, never both on one task.** History of
+the runs:
 
 - First run (the loose solves then the SQP's, so a few tasks differ): 10 misses, the
   SQP 8 and IPOPT 4. 32 of its tasks had a key point on the joint range's end (within
@@ -147,6 +148,18 @@ than 1e-7 of time.
   Binding at the SQP's answers of the 310: joint range 82, velocity 224, acceleration
   80, jerk 53, raised lower bound 116, cut upper bound 81. The block's end-of-run
   checks ran on neither part as a whole.
+- Twelfth pass: block 34000 on a215d01 (the faster condensed spline solve of d5175b4
+  gives the same bits), 52:49 min on each of two processes with other work beside
+  them: 3 misses, each a local optimum that the other solver reaches. The
+  SQP 34010 (15 segments, velocity and jerk limits): 5.7 % above from all five starts
+  and from 8 of 12 further random ones; IPOPT reaches the optimum from all five. The
+  SQP 34984 (15 segments, velocity and jerk limits): 0.051 % above from all five starts
+  and 8 of 12 random ones; IPOPT from two of its five. IPOPT 34629 (11 segments, all
+  three rates limited): 1.39 % above from all five starts and 10 of 12 random ones; the
+  SQP from two of its five. Above the reference by its tolerance only: 34032 (SQP
+  1.1e-7, IPOPT 1.3e-7), 34302 (SQP 5.6e-7, IPOPT 5.9e-7), 34841 (IPOPT 1.0e-7), 34941
+  (SQP 1.1e-7, IPOPT 1.2e-7). Binding at the SQP's answers: joint range 267, velocity
+  718, acceleration 226, jerk 176, raised lower bound 402, cut upper bound 298.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
@@ -514,9 +527,9 @@ def test_varied_tasks():
 
 
 #: First seeds of the slow run's blocks of 1,000 tasks: the seventh pass ran the first,
-#: the eighth the second and third, the tenth and eleventh passes the fourth
-#: (``-k "varied_tasks_1000 and 31000"`` runs one block alone).
-SLOW_BLOCKS = (30_000, 31_000, 32_000, 33_000)
+#: the eighth the second and third, the tenth and eleventh passes the fourth, the
+#: twelfth the fifth (``-k "varied_tasks_1000 and 31000"`` runs one block alone).
+SLOW_BLOCKS = (30_000, 31_000, 32_000, 33_000, 34_000)
 
 
 @pytest.mark.slow
@@ -539,7 +552,7 @@ def test_varied_tasks_1000(first_seed):
     assert KNOWN_SEEN == {key for key in KNOWN_MISSES if key[0] in TASKS_RUN}, KNOWN_SEEN
 
 
-#: The misses of the slow run's blocks (seventh to eleventh passes of issue 12), kept
+#: The misses of the slow run's blocks (seventh to twelfth passes of issue 12), kept
 #: as strict expected failures (a fix turns them into passes, which fails the run until
 #: this table is updated).
 KNOWN_MISSES = {
@@ -549,6 +562,9 @@ KNOWN_MISSES = {
     (33_638, "sqp"): "a local optimum 0.58 % above from all 5 starts (IPOPT: the better one)",
     (33_952, "ipopt"): "a local optimum 31 % above from all 4 starts (and 11 of 12 random ones)",
     (33_996, "sqp"): "a local optimum 3.0 % above from all 5 starts (IPOPT: the better one)",
+    (34_010, "sqp"): "a local optimum 5.7 % above from all 5 starts (IPOPT: the better one)",
+    (34_629, "ipopt"): "a local optimum 1.39 % above from all 5 starts (the SQP: from 2 of 5)",
+    (34_984, "sqp"): "a local optimum 0.051 % above from all 5 starts (IPOPT: from 2 of 5)",
 }
 
 

@@ -1,8 +1,8 @@
 """Both certified segment-time solvers on one task, the lower certified answer kept.
 
 The SQP on exact peaks (``sqp``) and IPOPT (``ipopt``) each end in a local optimum
-above the reference now and then (varied never-miss run: IPOPT 2 and the SQP 4 of
-4,000 tasks), but never both on one task of that run: from the same starts their paths
+above the reference now and then (varied never-miss run: IPOPT 3 and the SQP 6 of
+5,000 tasks), but never both on one task of that run: from the same starts their paths
 lead into different basins. This solver runs both, each exactly as its own registry
 entry does (same start policy, same seed), and keeps the cheaper certified answer, so
 it is never worse than either. IPOPT is not also started from the SQP's answer: that
