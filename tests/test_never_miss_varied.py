@@ -160,6 +160,11 @@ the runs:
   1.1e-7, IPOPT 1.3e-7), 34302 (SQP 5.6e-7, IPOPT 5.9e-7), 34841 (IPOPT 1.0e-7), 34941
   (SQP 1.1e-7, IPOPT 1.2e-7). Binding at the SQP's answers: joint range 267, velocity
   718, acceleration 226, jerk 176, raised lower bound 402, cut upper bound 298.
+  This block ran on another CPU (an AMD EPYC) than the four before it, and the range
+  pull rounds differently there for motions that stop on their outermost key point
+  (``_pull_range``): three of the four tasks of ``KEY_POINT_ON_RANGE_END`` came out
+  with a loose range, so those four are now built with the tie rule. Each block's
+  tasks are as its CPU generates them.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
@@ -314,25 +319,38 @@ def _angle_extremes(problem: SegmentTimeProblem, times_s) -> tuple[float, float]
     return min(low for low, _ in extremes), max(high for _, high in extremes)
 
 
-def _pull_range(rng, problem: SegmentTimeProblem, times_s) -> SegmentTimeProblem:
+#: With ``tie_of_range`` (``_pull_range``): an extreme of the motion within this fraction
+#: of the range's width of the outermost key point counts as overshooting it by nothing.
+TIE_OF_RANGE = 1e-12
+
+
+def _pull_range(rng, problem: SegmentTimeProblem, times_s, tie_of_range: float = 0.0):
     """The task with its joint range cut into the motion's overshoot beyond the key points.
 
     Each end of the range that the optimal motion overshoots past every key point moves
     to a random place between the outermost key point and the overshoot's peak, so that
     the range binds at the new optimum (or the task becomes infeasible).
+
+    A motion that stops on its outermost key point peaks there, and whether it then
+    overshoots by a rounding error depends on the CPU's BLAS kernels (31 of the tasks
+    30000-30353 have such a peak within 1e-9 of the range). The runs keep that rule as
+    it rounds on the CPU that judges them (``tie_of_range`` 0, the tasks as they were);
+    with ``TIE_OF_RANGE`` such a peak counts as overshooting by nothing, so the end moves
+    onto the key point and the draws that follow are the same on every CPU.
     """
     lowest, highest = _angle_extremes(problem, times_s)
     knots = problem.knots_rad
     lower, upper = problem.geometry.joint_limits_rad
-    if highest > knots.max():
-        upper = knots.max() + (highest - knots.max()) * rng.uniform(0.2, 0.95)
-    if lowest < knots.min():
-        lower = knots.min() - (knots.min() - lowest) * rng.uniform(0.2, 0.95)
+    tie = tie_of_range * (upper - lower)
+    if highest > knots.max() - tie:
+        upper = knots.max() + max(highest - knots.max(), 0.0) * rng.uniform(0.2, 0.95)
+    if lowest < knots.min() + tie:
+        lower = knots.min() - max(knots.min() - lowest, 0.0) * rng.uniform(0.2, 0.95)
     geometry = replace(problem.geometry, joint_limits_rad=(float(lower), float(upper)))
     return replace(problem, geometry=geometry)
 
 
-def _loose_optimum(rng, seed: int) -> tuple[SegmentTimeProblem, np.ndarray]:
+def _loose_optimum(rng, seed: int, tie_of_range: float = 0.0):
     """A loose task and its optimum, its range pulled in a third of the tasks.
 
     The loose solves are IPOPT's scaled start alone (``SCALED_START_ONLY``), not either
@@ -345,17 +363,17 @@ def _loose_optimum(rng, seed: int) -> tuple[SegmentTimeProblem, np.ndarray]:
             continue
         if rng.random() >= 1.0 / 3.0:
             return loose, first.x
-        pulled = _pull_range(rng, loose, first.x)
+        pulled = _pull_range(rng, loose, first.x, tie_of_range)
         again = solve_ipopt(pulled, seed=seed, **SCALED_START_ONLY)
         if again.success:
             return pulled, again.x
 
 
 @lru_cache(maxsize=32)  # the default run's tests share tasks; each costs IPOPT solves
-def varied_task(seed: int) -> SegmentTimeProblem:
+def varied_task(seed: int, tie_of_range: float = 0.0) -> SegmentTimeProblem:
     """Task ``seed``: a loose random task with its time bounds pulled onto the optimum."""
     rng = np.random.default_rng([20_261_215, seed])
-    loose, times = _loose_optimum(rng, seed)
+    loose, times = _loose_optimum(rng, seed, tie_of_range)
     lower, upper = LOOSE_BOUNDS_S
     mode = rng.integers(4)  # 0: upper bound cut, 1: lower bound raised, 2: both, 3: neither
     if mode in (0, 2):
@@ -413,8 +431,9 @@ class Judged(NamedTuple):
 
 
 @lru_cache(maxsize=8)  # both solvers' known misses of one task share it
-def _judged(seed: int) -> Judged:
-    """Task ``seed``, both default answers and the reference total.
+def _judged(seed: int, tie_of_range: float = 0.0) -> Judged:
+    """Task ``seed`` (``varied_task(seed, tie_of_range)``), both default answers and the
+    reference total.
 
     The reference unites two searches: the SQP's (``test_sqp_random_tasks``: the PSO's
     answer, then 23 SQP starts from it) and IPOPT's (``test_ipopt_random_tasks`` at the
@@ -422,7 +441,7 @@ def _judged(seed: int) -> Judged:
     and the cheapest of 4,096 scaled shapes), each point checked independently. The
     PSO runs once for both.
     """
-    problem = varied_task(seed)
+    problem = varied_task(seed, tie_of_range)
     results = {name: solve(problem, name, seed=seed) for name in ("sqp", "ipopt")}
     candidates = [r.x for r in results.values() if r.success]
     swarm = solve_pso(problem, variant="improved", seed=seed)
@@ -597,13 +616,17 @@ def test_sqp_then_ipopt_misses_none_of_the_known_misses(seed):
 #: every start stalled; joint 3 on the range's end at the last two key points, so its
 #: last segment is held on the bound) and 31750 (7.4e-4 above; joint 2 on the range's
 #: end at the last three key points): their bounds are now relaxed by 1e-10
-#: (``RANGE_END_OPTIONS``); with exact bounds both miss again.
+#: (``RANGE_END_OPTIONS``); with exact bounds both miss again. Their motions stop on
+#: the outermost key point, which they overshot by a rounding error on the CPU that
+#: found them; on an AMD EPYC three did not, and their ranges stayed loose. So they are
+#: built with the tie rule (``TIE_OF_RANGE``), which pulls the range onto that key point
+#: on every CPU.
 KEY_POINT_ON_RANGE_END = (30_425, 30_560, 31_122, 31_750)
 
 
 @pytest.mark.parametrize("seed", KEY_POINT_ON_RANGE_END)
 def test_key_point_on_the_range_end(seed):
-    problem, results, reference = _judged(seed)[:3]
+    problem, results, reference = _judged(seed, TIE_OF_RANGE)[:3]
     lower, upper = problem.geometry.joint_limits_rad
     gap = np.minimum(problem.knots_rad - lower, upper - problem.knots_rad).min()
     assert gap <= 1e-9 * (upper - lower)  # the kind of task this is about
