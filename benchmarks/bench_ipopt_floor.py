@@ -35,21 +35,12 @@ import warnings
 
 import numpy as np
 from _timing import machine
-from bench_ipopt import PAPER_CASES, random_task
+from bench_ipopt_options import GROUPS, _problems  # the same problems and groups
 
-from delta_ocp.problem import paper_problem
 from delta_ocp.solvers.segment_nlp import solve as segment_solve
 
-GROUPS = ("paper", "random 4", "random 8", "random 16")
 START_KINDS = ("scaled", "upper", "random")
 EVALUATIONS = ("nlp_f", "nlp_g", "nlp_grad_f", "nlp_jac_g", "nlp_hess_l")
-
-
-def _problems():
-    problems = [("paper", paper_problem(**kw)) for kw in PAPER_CASES.values()]
-    for n in (4, 8, 16):
-        problems += [(f"random {n}", random_task(n, seed)) for seed in range(2)]
-    return problems
 
 
 class CallLog:
