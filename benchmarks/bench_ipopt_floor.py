@@ -3,12 +3,12 @@
 Run: python benchmarks/bench_ipopt_floor.py [--repeats 3] [--target-ms 20]
 
 The default policy (``solve_ipopt`` at its defaults: the scaled start, the upper
-bounds and 3 random starts, each an exchange loop of IPOPT calls) on the paper's four
-cases and two seeded random tasks of 4, 8 and 16 segments (``bench_ipopt.random_task``),
-once to build and then ``--repeats`` timed solves. Every IPOPT call is timed on its
-own (the module's ``_solve_round`` wrapped, nothing else changed), with its iterations
-and the time CasADi reports in the NLP's evaluations (``t_wall_nlp_*``). Per group it
-prints:
+bounds and 3 random starts, each an exchange loop of IPOPT calls) on the problems of
+``bench_ipopt_options.py`` (the paper's four cases, two seeded random tasks of 4, 8 and
+16 segments, six varied tasks), once to build and then ``--repeats`` timed solves.
+Every IPOPT call is timed on its own (the module's ``_solve_round`` wrapped, nothing
+else changed), with its iterations and the time CasADi reports in the NLP's
+evaluations (``t_wall_nlp_*``). Per group it prints:
 
 - the solve's median wall time, its IPOPT calls and iterations;
 - that time split into evaluations, IPOPT's own work inside the calls (its linear

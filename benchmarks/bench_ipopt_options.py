@@ -13,11 +13,15 @@ runs the base and then each variant, each in a new Python process (the NLP is bu
 with the options, so a process serves one variant), with CasADi's OpenBLAS on one
 thread as the tests and workers run it.
 
-A process solves the paper's four cases and two seeded random tasks of 4, 8 and 16
-segments (``bench_ipopt.random_task``) with the default policy, once to build and
+A process solves the paper's four cases, two seeded random tasks of 4, 8 and 16
+segments (``bench_ipopt.random_task``) and six varied tasks (``VARIED_SEEDS``: other
+robots, families down to one segment, jerk limits; the generator of
+``tests/test_never_miss_varied.py``) with the default policy, once to build and
 twice timed. Per group it prints the median of the best-of-two wall times, the median
 IPOPT iterations, the largest relative difference of the certified totals from the
-base's (a variant that is faster but lands elsewhere is not the same solver), and the
+base's (a variant that is faster but lands elsewhere is not the same solver), how
+many of the group's tasks the variant solves worse (a total more than 1e-9 above the
+base's, or uncertified where the base certifies), and the
 sum of the group's first solves, which build the NLPs (for variants that change the
 build, e.g. CasADi's C code generation:
 ``'{"jit": true, "compiler": "shell", "jit_options": {"flags": ["-O0"]}}'``).
@@ -46,11 +50,22 @@ WARM_ONLY = "warm."
 #: Prefix of a variant's key that is a keyword argument of ``solve_ipopt``.
 SOLVE_KEYWORD = "solve."
 
-GROUPS = ("paper", "random 4", "random 8", "random 16")
+GROUPS = ("paper", "random 4", "random 8", "random 16", "varied")
+
+#: The varied group: tasks of ``tests/test_never_miss_varied.py`` (other robots and
+#: limits). 34102: 3 segments, v + a; 34103: 16 segments, v + j; 34104 and 34106: one
+#: segment (v + j, v); 34109: 8 segments, v + a + j; 34112: 6 segments, v + a. One grid
+#: interval (``solve.n_grid_intervals`` 1), 18-28 % faster on the other groups, took
+#: 0.41 s instead of 0.04 s on 34106 and ended 8.1e-7 above the base on 34112.
+VARIED_SEEDS = (34_102, 34_103, 34_104, 34_106, 34_109, 34_112)
+#: A variant's total above the base's by more than this (relative) counts as worse.
+WORSE = 1e-9
 
 
-def _problems():
-    sys.path.insert(0, str(Path(__file__).parent))
+def _problems(groups=GROUPS):
+    """(group, problem) of every benchmark task of the ``groups``."""
+    here = Path(__file__).resolve().parent
+    sys.path.insert(0, str(here))
     from bench_ipopt import PAPER_CASES, random_task
 
     from delta_ocp.problem import paper_problem
@@ -58,7 +73,12 @@ def _problems():
     problems = [("paper", paper_problem(**kw)) for kw in PAPER_CASES.values()]
     for n in (4, 8, 16):
         problems += [(f"random {n}", random_task(n, seed)) for seed in range(2)]
-    return problems
+    if "varied" in groups:
+        sys.path.insert(0, str(here.parent / "tests"))
+        from test_never_miss_varied import varied_task
+
+        problems += [("varied", varied_task(seed)) for seed in VARIED_SEEDS]
+    return [(group, problem) for group, problem in problems if group in groups]
 
 
 def child(options: dict) -> None:
@@ -107,16 +127,29 @@ def _run_child(options: dict) -> list[dict]:
     return json.loads(output.stdout.strip().splitlines()[-1])
 
 
+def _worse(total_s: float, base_s: float) -> bool:
+    """Whether a variant's total (NaN: not certified) is worse than the base's."""
+    if np.isnan(total_s):
+        return not np.isnan(base_s)
+    return bool(total_s > base_s * (1.0 + WORSE))
+
+
 def _summary(rows: list[dict], base: list[dict]) -> str:
     parts = []
     for group in GROUPS:
         mine = [r for r in rows if r["group"] == group]
         theirs = [b for b in base if b["group"] == group]
-        gap = max(abs(r["total_s"] / b["total_s"] - 1.0) for r, b in zip(mine, theirs, strict=True))
+        pairs = list(zip(mine, theirs, strict=True))
+        gaps = [abs(r["total_s"] / b["total_s"] - 1.0) for r, b in pairs]
+        gap = max((g for g in gaps if not np.isnan(g)), default=np.nan)
+        worse = sum(_worse(r["total_s"], b["total_s"]) for r, b in pairs)
         wall = np.median([r["wall_s"] for r in mine]) * 1e3
         nit = int(np.median([r["nit"] for r in mine]))
         first = sum(r["first_s"] for r in mine)
-        parts.append(f"{group}: {wall:.0f} ms {nit} it, totals {gap:.0e}, first {first:.1f} s")
+        parts.append(
+            f"{group}: {wall:.0f} ms {nit} it, totals {gap:.0e}, worse {worse}/{len(pairs)}, "
+            f"first {first:.1f} s"
+        )
     return " | ".join(parts)
 
 

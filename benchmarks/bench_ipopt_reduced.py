@@ -42,7 +42,7 @@ def _problems():
     sys.path.insert(0, str(Path(__file__).parent))
     from bench_ipopt_options import _problems as problems  # the same problems
 
-    return problems()
+    return problems(GROUPS)
 
 
 def build_reduced(

@@ -187,11 +187,16 @@ def _miss(seed: int, effort: ReferenceEffort, active: list, long: bool = False) 
     return None
 
 
+#: What a ``miss_of`` of :func:`run_tasks` returns for a task it chose not to judge.
+NOT_JUDGED = "not judged"
+
+
 def run_tasks(seeds, miss_of, long: bool = False) -> None:
     """Assert ``miss_of(seed)`` is None for every task, honouring the shard and log variables.
 
     ``DELTA_OCP_TASK_SHARD=i/k`` keeps whole cycles of the families (or lengths) per
-    shard, so the shards cost alike; ``DELTA_OCP_TASK_LOG`` gets one line per task.
+    shard, so the shards cost alike; ``DELTA_OCP_TASK_LOG`` gets one line per task
+    (``ok``, the miss, or ``not judged`` when ``miss_of`` returns :data:`NOT_JUDGED`).
     """
     shard = os.environ.get("DELTA_OCP_TASK_SHARD")
     if shard:
@@ -199,18 +204,19 @@ def run_tasks(seeds, miss_of, long: bool = False) -> None:
         cycle = 13 if long else len(FAMILIES)
         seeds = [s for s in seeds if (s // cycle) % count == index]
     log = os.environ.get("DELTA_OCP_TASK_LOG")  # one line per task, to follow a slow run
-    misses = []
+    misses, judged = [], 0
     for seed in seeds:
         miss = miss_of(seed)
-        if miss is not None:
+        judged += miss is not NOT_JUDGED
+        if miss is not None and miss is not NOT_JUDGED:
             misses.append(miss)
         if log:
             with open(log, "a") as stream:
                 stream.write(f"{seed} {'ok' if miss is None else miss}\n")
     if log:
         with open(log, "a") as stream:
-            stream.write(f"done: {len(misses)} misses in {len(seeds)} tasks\n")
-    assert not misses, f"{len(misses)} misses in {len(seeds)} tasks:\n" + "\n".join(misses)
+            stream.write(f"done: {len(misses)} misses in {judged} tasks judged of {len(seeds)}\n")
+    assert not misses, f"{len(misses)} misses in {judged} tasks:\n" + "\n".join(misses)
 
 
 def _run(seeds, effort: ReferenceEffort = ReferenceEffort(), long: bool = False) -> list[bool]:

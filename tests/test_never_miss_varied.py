@@ -184,6 +184,7 @@ import pytest
 from conftest import _extremes, independent_violation, reference_local_coefficients
 from test_ipopt_random_tasks import (
     LONG,
+    NOT_JUDGED,
     RELATIVE,
     SCALED_START_ONLY,
     _certified_independently,
@@ -323,6 +324,20 @@ def _angle_extremes(problem: SegmentTimeProblem, times_s) -> tuple[float, float]
 #: of the range's width of the outermost key point counts as overshooting it by nothing.
 TIE_OF_RANGE = 1e-12
 
+#: A task whose range pull met an extreme within this fraction of the range's width of
+#: the outermost key point is CPU-tied: another CPU's rounding may build it otherwise.
+CPU_TIE = 1e-9
+#: Per task seed generated, the smallest such gap its range pulls met (no entry: none).
+TIE_GAPS: dict[int, float] = {}
+
+
+def _range_tie_gap(problem: SegmentTimeProblem, times_s) -> float:
+    """How far the motion's extremes are from the outermost key points, in range widths."""
+    lowest, highest = _angle_extremes(problem, times_s)
+    knots = problem.knots_rad
+    lower, upper = problem.geometry.joint_limits_rad
+    return min(abs(highest - knots.max()), abs(knots.min() - lowest)) / (upper - lower)
+
 
 def _pull_range(rng, problem: SegmentTimeProblem, times_s, tie_of_range: float = 0.0):
     """The task with its joint range cut into the motion's overshoot beyond the key points.
@@ -363,6 +378,8 @@ def _loose_optimum(rng, seed: int, tie_of_range: float = 0.0):
             continue
         if rng.random() >= 1.0 / 3.0:
             return loose, first.x
+        gap = _range_tie_gap(loose, first.x)
+        TIE_GAPS[seed] = min(TIE_GAPS.get(seed, np.inf), gap)
         pulled = _pull_range(rng, loose, first.x, tie_of_range)
         again = solve_ipopt(pulled, seed=seed, **SCALED_START_ONLY)
         if again.success:
@@ -569,6 +586,39 @@ def test_varied_tasks_1000(first_seed):
                 stream.write(f"known misses met: {sorted(KNOWN_SEEN)}\n")
     assert all(coverage[kind] >= 10 for kind in coverage), coverage
     assert KNOWN_SEEN == {key for key in KNOWN_MISSES if key[0] in TASKS_RUN}, KNOWN_SEEN
+
+
+def _miss_if_cpu_tied(seed: int):
+    """:func:`_miss` for a CPU-tied task (``CPU_TIE``), else ``NOT_JUDGED``."""
+    varied_task(seed)
+    if TIE_GAPS.get(seed, np.inf) >= CPU_TIE:
+        return NOT_JUDGED
+    return _miss(seed)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("first_seed", SLOW_BLOCKS)
+def test_varied_tasks_1000_cpu_tied(first_seed):
+    """The block's CPU-tied tasks judged as this CPU builds them (``-k cpu_tied``).
+
+    Each block was judged on one CPU; on another, the tasks whose range pull hung on a
+    rounding tie can come out otherwise (``_pull_range``). They are about 9 % of a
+    block, so this judges a block on a new CPU at about a fifth of the full run's cost
+    (every task is still generated).
+    """
+    run_tasks(range(first_seed, first_seed + 1_000), _miss_if_cpu_tied)
+
+
+def test_a_cpu_tied_task_is_told_from_the_others():
+    """30092's motion peaks exactly on its outermost key points (a gap of 0 on one CPU,
+    of a rounding error on another: tied either way); 30000's range pull is 1.9 % of
+    the width from a tie, and 30001's range is not pulled."""
+    assert _miss_if_cpu_tied(30_000) is NOT_JUDGED
+    assert TIE_GAPS[30_000] > 1e-3
+    assert _miss_if_cpu_tied(30_001) is NOT_JUDGED
+    assert 30_001 not in TIE_GAPS
+    varied_task(30_092)
+    assert TIE_GAPS[30_092] < CPU_TIE
 
 
 #: The misses of the slow run's blocks (seventh to twelfth passes of issue 12), kept
