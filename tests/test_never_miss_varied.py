@@ -484,14 +484,14 @@ def _ipopt_search(problem, swarm, seed: int) -> np.ndarray:
 TOLERANCE_ONLY: dict[int, list[str]] = {}
 
 
-def _solver_miss(seed: int, name: str) -> str | None:
+def _solver_miss(seed: int, name: str, tie_of_range: float = 0.0) -> str | None:
     """What went wrong for solver ``name`` on task ``seed``, or None."""
-    return _answer_miss(seed, name, _judged(seed).results[name])
+    return _answer_miss(seed, name, _judged(seed, tie_of_range).results[name], tie_of_range)
 
 
-def _answer_miss(seed: int, name: str, result) -> str | None:
+def _answer_miss(seed: int, name: str, result, tie_of_range: float = 0.0) -> str | None:
     """What is wrong with ``result`` (solver ``name``'s on task ``seed``), or None."""
-    judged = _judged(seed)
+    judged = _judged(seed, tie_of_range)
     problem, reference = judged.problem, judged.reference
     if result.success and not _certified_independently(problem, result.x):
         return f"{name}: certified x={result.x} fails the independent check"
@@ -527,7 +527,7 @@ def _miss(seed: int) -> str | None:
         miss = _solver_miss(seed, name)
         if miss is not None and (seed, name) in KNOWN_MISSES:
             KNOWN_SEEN.add((seed, name))
-        elif miss is not None:
+        elif miss is not None and (seed, name) not in CPU_TIED_MISSES:
             misses.append(miss)
     if not misses:
         return None
@@ -564,8 +564,9 @@ def test_varied_tasks():
 
 #: First seeds of the slow run's blocks of 1,000 tasks: the seventh pass ran the first,
 #: the eighth the second and third, the tenth and eleventh passes the fourth, the
-#: twelfth the fifth (``-k "varied_tasks_1000 and 31000"`` runs one block alone).
-SLOW_BLOCKS = (30_000, 31_000, 32_000, 33_000, 34_000)
+#: twelfth the fifth, the thirteenth the sixth (``-k "varied_tasks_1000 and 31000"``
+#: runs one block alone).
+SLOW_BLOCKS = (30_000, 31_000, 32_000, 33_000, 34_000, 35_000)
 
 
 @pytest.mark.slow
@@ -598,8 +599,8 @@ def _miss_if_cpu_tied(seed: int):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("first_seed", SLOW_BLOCKS)
-def test_varied_tasks_1000_cpu_tied(first_seed):
-    """The block's CPU-tied tasks judged as this CPU builds them (``-k cpu_tied``).
+def test_cpu_tied_varied_tasks(first_seed):
+    """The block's CPU-tied tasks judged as this CPU builds them (``-k cpu_tied_varied``).
 
     Each block was judged on one CPU; on another, the tasks whose range pull hung on a
     rounding tie can come out otherwise (``_pull_range``). They are about 9 % of a
@@ -637,6 +638,19 @@ KNOWN_MISSES = {
 }
 
 
+#: Misses on CPU-tied tasks found by ``test_cpu_tied_varied_tasks`` on another CPU than
+#: the block's own (thirteenth pass, an AMD EPYC). The task is built with the tie rule
+#: (``TIE_OF_RANGE``), which builds that CPU's task on every CPU, and kept as a strict
+#: expected failure; the block runs leave it to that test, since on the block's own CPU
+#: the seed builds another task. 33580 (9 segments, velocity and acceleration): its
+#: range pull met a peak 1.1e-16 beyond the outermost key point, so the range's upper
+#: end sits on that key point; the SQP's answer is 5.4e-4 above the reference and,
+#: with both brought within 1e-12 of the limits, 8.1e-7 above it there (IPOPT passes).
+CPU_TIED_MISSES = {
+    (33_580, "sqp"): "5.4e-4 above, 8.1e-7 at the floor (a key point on the range's end)",
+}
+
+
 def _known_miss(seed: int, solver: str, why: str):
     mark = pytest.mark.xfail(strict=True, raises=AssertionError, reason=why)
     return pytest.param(seed, solver, marks=mark, id=f"{seed}-{solver}")
@@ -650,12 +664,27 @@ def test_known_misses(seed, solver):
     assert miss is None, miss
 
 
-@pytest.mark.parametrize("seed", sorted({seed for seed, _ in KNOWN_MISSES}))
-def test_sqp_then_ipopt_misses_none_of_the_known_misses(seed):
+@pytest.mark.parametrize(
+    ("seed", "solver"), [_known_miss(*key, why) for key, why in CPU_TIED_MISSES.items()]
+)
+def test_cpu_tied_known_misses(seed, solver):
+    miss = _solver_miss(seed, solver, TIE_OF_RANGE)
+    assert miss is None, miss
+
+
+#: The tasks of the known misses and how each is built (the tie rule for a CPU-tied one).
+KNOWN_MISS_TASKS = sorted(
+    {(seed, 0.0) for seed, _ in KNOWN_MISSES}
+    | {(seed, TIE_OF_RANGE) for seed, _ in CPU_TIED_MISSES}
+)
+
+
+@pytest.mark.parametrize(("seed", "tie_of_range"), KNOWN_MISS_TASKS)
+def test_sqp_then_ipopt_misses_none_of_the_known_misses(seed, tie_of_range):
     """``sqp_ipopt`` (both solvers, the lower answer kept) reaches the reference on
     every task where one of them misses (just judged, so cached)."""
-    result = solve(_judged(seed).problem, "sqp_ipopt", seed=seed)
-    miss = _answer_miss(seed, "sqp_ipopt", result)
+    result = solve(_judged(seed, tie_of_range).problem, "sqp_ipopt", seed=seed)
+    miss = _answer_miss(seed, "sqp_ipopt", result, tie_of_range)
     assert miss is None, miss
 
 
