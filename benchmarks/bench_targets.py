@@ -16,7 +16,7 @@ gives the detail):
   16-segment tasks (``bench_ipopt.py``'s tasks), each task's median of the repeats;
 - the build: what the first solve of each of those shapes spent building its NLPs
   (every slot-layer capacity it needed), and one NLP of the paper's shape with one
-  slot layer;
+  slot layer (the minimum of at least three builds);
 - the default reproduction (``delta-ocp run --jobs 2`` of the shipped paper config
   into a temporary folder, in a fresh process) and its journal's fsyncs against one
   per row (``bench_default_run.py``; ``--no-run`` skips both).
@@ -123,7 +123,10 @@ def ipopt_rows(repeats: int) -> list[str]:
     short_s, short_builds = _ipopt_medians(short, repeats)
     long_s, long_builds = _ipopt_medians(long, repeats)
     short_all = paper_s + short_s
-    smallest = build_segment_time_nlp((4, 3, 3, 4), (1,), n_slot_layers=1).build_time_s
+    smallest = min(
+        build_segment_time_nlp((4, 3, 3, 4), (1,), n_slot_layers=1).build_time_s
+        for _ in range(max(repeats, 3))
+    )
     # A task of a shape solved before builds nothing (0 s): the random 4-segment tasks
     # share the paper cases' two shapes (velocity; velocity and acceleration).
     shape_builds = [b for b in (*paper_builds, *short_builds, *long_builds) if b > 0.0]

@@ -39,13 +39,16 @@ of the limits, above it there (``floor_judgement``): near a degenerate or
 ill-conditioned constraint the reference's 1e-9 of tolerance alone can be worth more
 than 1e-7 of time.
 
-``pytest -m slow -k varied_tasks_1000`` runs five blocks of 1,000 tasks (seeds
-30000-34999; ``-k "varied_tasks_1000 and 31000"`` one of them);
+``pytest -m slow -k varied_tasks_1000`` runs six blocks of 1,000 tasks (seeds
+30000-35999; ``-k "varied_tasks_1000 and 31000"`` one of them);
+``-k cpu_tied_varied`` judges only each block's CPU-tied tasks (``CPU_TIE``: those whose
+generation hangs on the CPU's rounding), to judge the blocks again on a new CPU;
 ``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
 ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
-**In 5,000 tasks IPOPT missed 3 and the SQP 6, never both on one task.** History of
-the runs:
+**In 6,000 tasks IPOPT missed 3 and the SQP 8, never both on one task** (each block as
+the CPU that judged it builds it; the CPU-tied tasks of the first four judged again on
+the sixth block's CPU add one SQP miss). History of the runs:
 
 - First run (the loose solves then the SQP's, so a few tasks differ): 10 misses, the
   SQP 8 and IPOPT 4. 32 of its tasks had a key point on the joint range's end (within
@@ -165,6 +168,23 @@ the runs:
   (``_pull_range``): three of the four tasks of ``KEY_POINT_ON_RANGE_END`` came out
   with a loose range, so those four are now built with the tie rule. Each block's
   tasks are as its CPU generates them.
+- Thirteenth pass, on the twelfth pass's AMD EPYC. The CPU-tied tasks of blocks
+  30000-33999 (a range pull within 1e-9 of the range's width of a tie: 442 tasks)
+  judged as this CPU builds them, by a scratch loop with the selection and judgement
+  of ``test_cpu_tied_varied_tasks`` (written after it), 55 min on two processes: one
+  miss, the SQP on 33580 (9 segments, velocity and acceleration; its peak 1.1e-16
+  beyond the outermost key point puts the range's end on it): 5.4e-4 above the
+  reference and 8.1e-7 at the floor; IPOPT passes. It is kept in ``CPU_TIED_MISSES``.
+  Then block 35000 on e69faaa, 49:50 and 49:11 min on two processes (other work beside
+  them for a part): 2 misses, both the SQP's, and of a kind not seen before: no start
+  certified. On 35641 (11 segments, velocity and acceleration) all four starts stop
+  outside the limits in the line search, after a restart and a repricing each (the
+  best 1.3e-5 above the reference); IPOPT certifies from one of its four. On 35878
+  (12 segments, all three rates) all four stop outside 2.7e-8 below the optimum;
+  IPOPT certifies from all four. ``sqp_ipopt`` reaches the reference on both (4.8e-9
+  and 8.7e-9 above). Above the reference by its tolerance only: 35107 (SQP 1.7e-7,
+  IPOPT 1.8e-7), 35687 (SQP 2.1e-7). Binding at the SQP's answers: joint range 235,
+  velocity 714, acceleration 217, jerk 187, raised lower bound 414, cut upper bound 315.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
@@ -622,7 +642,7 @@ def test_a_cpu_tied_task_is_told_from_the_others():
     assert TIE_GAPS[30_092] < CPU_TIE
 
 
-#: The misses of the slow run's blocks (seventh to twelfth passes of issue 12), kept
+#: The misses of the slow run's blocks (seventh to thirteenth passes of issue 12), kept
 #: as strict expected failures (a fix turns them into passes, which fails the run until
 #: this table is updated).
 KNOWN_MISSES = {
@@ -635,6 +655,8 @@ KNOWN_MISSES = {
     (34_010, "sqp"): "a local optimum 5.7 % above from all 5 starts (IPOPT: the better one)",
     (34_629, "ipopt"): "a local optimum 1.39 % above from all 5 starts (the SQP: from 2 of 5)",
     (34_984, "sqp"): "a local optimum 0.051 % above from all 5 starts (IPOPT: from 2 of 5)",
+    (35_641, "sqp"): "no start certified: all 4 stop outside, restarted, repriced (IPOPT: 1 of 4)",
+    (35_878, "sqp"): "no start certified: all 4 stop outside, 2.7e-8 below (IPOPT: 4 of 4)",
 }
 
 
