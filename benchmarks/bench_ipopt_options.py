@@ -56,7 +56,8 @@ GROUPS = ("paper", "random 4", "random 8", "random 16", "varied")
 #: limits). 34102: 3 segments, v + a; 34103: 16 segments, v + j; 34104 and 34106: one
 #: segment (v + j, v); 34109: 8 segments, v + a + j; 34112: 6 segments, v + a. One grid
 #: interval (``solve.n_grid_intervals`` 1), 18-28 % faster on the other groups, took
-#: 0.41 s instead of 0.04 s on 34106 and ended 8.1e-7 above the base on 34112.
+#: 0.41 s instead of 0.04 s on 34106 and, solved with the task's own seed, ended 8.1e-7
+#: above seven intervals on 34112 (here, with seed 0, one task of six 4e-5 above).
 VARIED_SEEDS = (34_102, 34_103, 34_104, 34_106, 34_109, 34_112)
 #: A variant's total above the base's by more than this (relative) counts as worse.
 WORSE = 1e-9

@@ -623,9 +623,9 @@ def test_cpu_tied_varied_tasks(first_seed):
     """The block's CPU-tied tasks judged as this CPU builds them (``-k cpu_tied_varied``).
 
     Each block was judged on one CPU; on another, the tasks whose range pull hung on a
-    rounding tie can come out otherwise (``_pull_range``). They are about 9 % of a
-    block, so this judges a block on a new CPU at about a fifth of the full run's cost
-    (every task is still generated).
+    rounding tie can come out otherwise (``_pull_range``). They are about 11 % of a
+    block (442 of tasks 30000-33999), so this judges a block on a new CPU in about a
+    quarter of the full run's time (every task is still generated).
     """
     run_tasks(range(first_seed, first_seed + 1_000), _miss_if_cpu_tied)
 
