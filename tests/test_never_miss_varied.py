@@ -188,7 +188,9 @@ the sixth block's CPU add one SQP miss). History of the runs:
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
-``test_known_misses`` keeps them in the default run as strict expected failures.
+``test_known_misses`` keeps them as strict expected failures: the nine of the first
+five blocks in the default run, the later ones (``SLOW_KNOWN_MISS_TASKS``) with
+``pytest -m slow -k known_misses``, which runs them all.
 """
 
 from __future__ import annotations
@@ -673,9 +675,19 @@ CPU_TIED_MISSES = {
 }
 
 
+#: Tasks of known misses judged in the slow run only (``pytest -m slow -k known_misses``):
+#: each judgement costs up to a minute, and those found from the thirteenth pass on
+#: would have taken ``.ci/run`` past 14 minutes. The default run keeps the nine before.
+SLOW_KNOWN_MISS_TASKS = frozenset({33_580, 35_641, 35_878})
+
+
+def _slow_if_listed(seed: int) -> list:
+    return [pytest.mark.slow] if seed in SLOW_KNOWN_MISS_TASKS else []
+
+
 def _known_miss(seed: int, solver: str, why: str):
     mark = pytest.mark.xfail(strict=True, raises=AssertionError, reason=why)
-    return pytest.param(seed, solver, marks=mark, id=f"{seed}-{solver}")
+    return pytest.param(seed, solver, marks=[mark, *_slow_if_listed(seed)], id=f"{seed}-{solver}")
 
 
 @pytest.mark.parametrize(
@@ -701,7 +713,10 @@ KNOWN_MISS_TASKS = sorted(
 )
 
 
-@pytest.mark.parametrize(("seed", "tie_of_range"), KNOWN_MISS_TASKS)
+@pytest.mark.parametrize(
+    ("seed", "tie_of_range"),
+    [pytest.param(*task, marks=_slow_if_listed(task[0])) for task in KNOWN_MISS_TASKS],
+)
 def test_sqp_then_ipopt_misses_none_of_the_known_misses(seed, tie_of_range):
     """``sqp_ipopt`` (both solvers, the lower answer kept) reaches the reference on
     every task where one of them misses (just judged, so cached)."""
