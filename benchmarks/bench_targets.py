@@ -43,6 +43,7 @@ from _timing import machine
 from bench_cli_startup import COMMANDS, NEUTRAL_FOLDER
 from bench_default_run import _journal_cost
 from bench_ipopt import PAPER_CASES, random_task
+from bench_pso_seeds import _same
 
 import delta_ocp as dk
 from delta_ocp.solvers.registry import solve, solve_seeds
@@ -86,11 +87,7 @@ def pso_rows(repeats: int) -> list[str]:
         start = time.perf_counter()
         together = solve_seeds(problem, "improved_pso", seeds)
         walls.append(time.perf_counter() - start)
-    same = all(
-        np.array_equal(a.x, b.x)
-        and np.array_equal(a.history["best_fitness"], b.history["best_fitness"])
-        for a, b in zip(alone, together, strict=True)
-    )
+    same = _same(alone, together)
     return [
         _row(
             "30 seeds of the improved PSO in one swarm <= 0.4 s (paper case)",
@@ -99,7 +96,7 @@ def pso_rows(repeats: int) -> list[str]:
         ),
         _row(
             "batched seeds equal the sequential runs bit for bit",
-            "identical answers and best-fitness histories" if same else "they differ",
+            "identical answers, best-fitness histories and statuses" if same else "they differ",
             "met" if same else "not met",
         ),
     ]

@@ -353,16 +353,20 @@ CPU_TIE = 1e-9
 TIE_GAPS: dict[int, float] = {}
 
 
-def _range_tie_gap(problem: SegmentTimeProblem, times_s) -> float:
-    """How far the motion's extremes are from the outermost key points, in range widths."""
-    lowest, highest = _angle_extremes(problem, times_s)
+def _range_tie_gap(problem: SegmentTimeProblem, extremes) -> float:
+    """How far the motion's (lowest, highest) angle is from the outermost key points,
+    in range widths."""
+    lowest, highest = extremes
     knots = problem.knots_rad
     lower, upper = problem.geometry.joint_limits_rad
     return min(abs(highest - knots.max()), abs(knots.min() - lowest)) / (upper - lower)
 
 
-def _pull_range(rng, problem: SegmentTimeProblem, times_s, tie_of_range: float = 0.0):
+def _pull_range(rng, problem: SegmentTimeProblem, extremes, tie_of_range: float = 0.0):
     """The task with its joint range cut into the motion's overshoot beyond the key points.
+
+    ``extremes`` is the optimal motion's (lowest, highest) joint angle
+    (:func:`_angle_extremes`).
 
     Each end of the range that the optimal motion overshoots past every key point moves
     to a random place between the outermost key point and the overshoot's peak, so that
@@ -375,7 +379,7 @@ def _pull_range(rng, problem: SegmentTimeProblem, times_s, tie_of_range: float =
     with ``TIE_OF_RANGE`` such a peak counts as overshooting by nothing, so the end moves
     onto the key point and the draws that follow are the same on every CPU.
     """
-    lowest, highest = _angle_extremes(problem, times_s)
+    lowest, highest = extremes
     knots = problem.knots_rad
     lower, upper = problem.geometry.joint_limits_rad
     tie = tie_of_range * (upper - lower)
@@ -400,9 +404,9 @@ def _loose_optimum(rng, seed: int, tie_of_range: float = 0.0):
             continue
         if rng.random() >= 1.0 / 3.0:
             return loose, first.x
-        gap = _range_tie_gap(loose, first.x)
-        TIE_GAPS[seed] = min(TIE_GAPS.get(seed, np.inf), gap)
-        pulled = _pull_range(rng, loose, first.x, tie_of_range)
+        extremes = _angle_extremes(loose, first.x)
+        TIE_GAPS[seed] = min(TIE_GAPS.get(seed, np.inf), _range_tie_gap(loose, extremes))
+        pulled = _pull_range(rng, loose, extremes, tie_of_range)
         again = solve_ipopt(pulled, seed=seed, **SCALED_START_ONLY)
         if again.success:
             return pulled, again.x
