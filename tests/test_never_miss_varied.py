@@ -46,7 +46,7 @@ generation hangs on the CPU's rounding), to judge the blocks again on a new CPU;
 ``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
 ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
-**In 6,000 tasks IPOPT missed 3 and the SQP 8, never both on one task** (each block as
+**In 6,000 tasks IPOPT missed 3 and the SQP 6, never both on one task** (each block as
 the CPU that judged it builds it; the CPU-tied tasks of the first four judged again on
 the sixth block's CPU add one SQP miss). History of the runs:
 
@@ -185,11 +185,16 @@ the sixth block's CPU add one SQP miss). History of the runs:
   and 8.7e-9 above). Above the reference by its tolerance only: 35107 (SQP 1.7e-7,
   IPOPT 1.8e-7), 35687 (SQP 2.1e-7). Binding at the SQP's answers: joint range 235,
   velocity 714, acceleration 217, jerk 187, raised lower bound 414, cut upper bound 315.
+- Fourteenth pass: the SQP's two misses of block 35000 fixed by a fallback
+  (``RESTORED_RUNS``): when no point of any start passes the checker, each start's least
+  violating end is brought inside by least-norm steps and run again. Both reach the
+  reference; the fallback runs on no task where something certifies, so the other
+  5,998 tasks' answers are as judged. The SQP: 6 misses in 6,000.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
-``test_known_misses`` keeps them as strict expected failures: the nine of the first
-five blocks in the default run, the later ones (``SLOW_KNOWN_MISS_TASKS``) with
+``test_known_misses`` keeps them as strict expected failures: the three of the first
+three blocks in the default run, the later ones (``SLOW_KNOWN_MISS_TASKS``) with
 ``pytest -m slow -k known_misses``, which runs them all.
 """
 
@@ -661,8 +666,6 @@ KNOWN_MISSES = {
     (34_010, "sqp"): "a local optimum 5.7 % above from all 5 starts (IPOPT: the better one)",
     (34_629, "ipopt"): "a local optimum 1.39 % above from all 5 starts (the SQP: from 2 of 5)",
     (34_984, "sqp"): "a local optimum 0.051 % above from all 5 starts (IPOPT: from 2 of 5)",
-    (35_641, "sqp"): "no start certified: all 4 stop outside, restarted, repriced (IPOPT: 1 of 4)",
-    (35_878, "sqp"): "no start certified: all 4 stop outside, 2.7e-8 below (IPOPT: 4 of 4)",
 }
 
 
@@ -679,10 +682,14 @@ CPU_TIED_MISSES = {
 }
 
 
-#: Tasks of known misses judged in the slow run only (``pytest -m slow -k known_misses``):
-#: each judgement costs up to a minute, and those found from the thirteenth pass on
-#: would have taken ``.ci/run`` past 14 minutes. The default run keeps the nine before.
-SLOW_KNOWN_MISS_TASKS = frozenset({33_580, 35_641, 35_878})
+#: Tasks of known misses judged in the slow run only (``pytest -m slow -k known_misses``
+#: runs them all): each judgement costs 5 to 40 s, and with the nine of the first five
+#: blocks in it the default run took 14:26 min (fourteenth pass, ``--durations``), 2:07
+#: of it these six from block 33000 on. The default run keeps the three cheapest, one
+#: from each of the first three blocks (30065, 31016 and 32392: 23 s with their
+#: ``sqp_ipopt`` checks). The thirteenth pass's 35641 and 35878 are fixed
+#: (``RESTORED_RUNS``).
+SLOW_KNOWN_MISS_TASKS = frozenset({33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984})
 
 
 def _slow_if_listed(seed: int) -> list:
@@ -831,3 +838,36 @@ def test_starts_stopped_outside_twice_run_again_at_a_higher_price(seed):
     judged = _judged(seed)
     assert judged.results["sqp"].info["repriced"], "no start was run again"
     assert _solver_miss(seed, "sqp") is None
+
+
+#: Tasks where no point of any SQP start passed the checker (block 35000, thirteenth
+#: pass): every run, restart and repriced run stopped outside on its line search, the
+#: closest 4.2e-6 (35641, 11 segments) and 4.1e-8 (35878, 12 segments, all three rates)
+#: outside, with a time on its upper bound, so no scaling certified them. Each start's
+#: least violating end is now brought inside by least-norm steps and run again
+#: (``peak_sqp/solve.py``, ``_restored``): both reach the reference. Judged in the slow
+#: run (up to a minute each); ``test_a_start_restored_reaches_ipopts_optimum`` checks
+#: 35641 against IPOPT in the default run.
+RESTORED_RUNS = (35_641, 35_878)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", RESTORED_RUNS)
+def test_starts_that_end_outside_everywhere_are_restored(seed):
+    judged = _judged(seed)
+    assert judged.results["sqp"].info["restored"], "no start was restored"
+    assert _solver_miss(seed, "sqp") is None
+
+
+def test_a_start_restored_reaches_ipopts_optimum():
+    """35641 without the expensive reference: the SQP certifies only through the
+    restoration, and its total is within RELATIVE of IPOPT's certified one (IPOPT
+    certifies from 1 of its 4 starts there)."""
+    seed = RESTORED_RUNS[0]
+    problem = varied_task(seed)
+    sqp = solve(problem, "sqp", seed=seed)
+    assert sqp.info["restored"], "no start was restored"
+    assert sqp.success and _certified_independently(problem, sqp.x)
+    ipopt = solve(problem, "ipopt", seed=seed)
+    assert ipopt.success and _certified_independently(problem, ipopt.x)
+    assert sqp.fun <= ipopt.fun * (1.0 + RELATIVE), (sqp.fun, ipopt.fun)

@@ -366,3 +366,43 @@ def test_a_batchs_kept_gradients_are_each_vectors_own(index):
             batch.point(vector).kept_gradients, one_by_one.reshape(rows.size, problem.n_segments),
             rtol=1e-12, atol=1e-12 * np.max(np.abs(one_by_one), initial=1.0),
         )  # fmt: skip
+
+
+def test_restoration_brings_a_point_inside_by_the_least_change():
+    """A point just outside, a time on its upper bound: the least-norm steps of
+    ``restore`` bring it inside the independent checker's limits, no farther from it (to
+    first order) than the certified point the perturbation left or the exact scaling."""
+    from delta_ocp.check.scaling import certify_by_scaling
+    from delta_ocp.solvers.peak_sqp.restoration import restore
+
+    loose = paper_problem(max_acceleration_rad_s2=400.0, time_bounds_s=(0.01, 0.1))
+    optimum = solve(loose, "sqp", seed=0).x
+    assert independent_violation(loose, optimum) <= 1e-9
+    # The same task with the upper bound on the longest segment's optimal time.
+    problem = replace_bounds(loose, (0.01, float(optimum.max())))
+    outside = optimum.copy()
+    outside[int(np.argmin(optimum))] *= 1.0 - 1e-4  # the shortest segment a bit faster
+    assert independent_violation(problem, outside) > 1e-6
+    restored = restore(PeakModel(problem), outside)
+    assert restored is not None
+    lower, upper = problem.time_bounds_s
+    assert np.all((restored >= lower) & (restored <= upper))
+    assert independent_violation(problem, restored) <= 1e-9
+    scaled, _, certified = certify_by_scaling(problem, outside, tolerance=1e-9)
+    assert certified
+    nearest_known = min(np.linalg.norm(optimum - outside), np.linalg.norm(scaled - outside))
+    assert np.linalg.norm(restored - outside) <= 1.01 * nearest_known
+
+
+def test_restoration_gives_up_on_an_infeasible_box():
+    from delta_ocp.solvers.peak_sqp.restoration import restore
+
+    problem = paper_problem(time_bounds_s=(0.01, 0.03))  # every point violates (see above)
+    assert restore(PeakModel(problem), problem.upper_bounds_s) is None
+
+
+def replace_bounds(problem, bounds):
+    """``problem`` with other segment-time bounds."""
+    return dk.SegmentTimeProblem(
+        problem.key_points_mm, problem.limits, time_bounds_s=bounds, degrees=problem.degrees
+    )

@@ -77,6 +77,7 @@ def solve(problem: SegmentTimeProblem, options: SQPOptions, seed: int) -> RawSol
         + ", ".join(sorted({run.reason for run in result.runs}))
         + (f"; {len(result.restarts)} restarted" if result.restarts else "")
         + (f", {len(result.repriced)} repriced" if result.repriced else "")
+        + (f", {len(result.restored)} restored" if result.restored else "")
     )
     info = {
         "n_starts": len(result.runs),
@@ -85,6 +86,7 @@ def solve(problem: SegmentTimeProblem, options: SQPOptions, seed: int) -> RawSol
         "stop_reasons": [run.reason for run in result.runs],
         "restarts": {int(i): run.reason for i, run in result.restarts.items()},
         "repriced": {int(i): run.reason for i, run in result.repriced.items()},
+        "restored": {int(i): run.reason for i, run in result.restored.items()},
     }
     history = {"start_s": result.start_s, "outcome_total_s": result.outcome_total_s}
     return RawSolution.from_segment_times(

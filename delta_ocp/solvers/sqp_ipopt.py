@@ -1,7 +1,7 @@
 """Both certified segment-time solvers on one task, the lower certified answer kept.
 
 The SQP on exact peaks (``sqp``) and IPOPT (``ipopt``) each end in a local optimum
-above the reference now and then (varied never-miss run: IPOPT 3 and the SQP 8 of
+above the reference now and then (varied never-miss run: IPOPT 3 and the SQP 6 of
 6,000 tasks, and one SQP miss more among its CPU-tied tasks judged on another CPU), but
 never both on one task of that run: from the same starts their paths
 lead into different basins. This solver runs both, each exactly as its own registry

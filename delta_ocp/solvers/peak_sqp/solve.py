@@ -8,7 +8,9 @@ feasibility is scaled exactly (``certify_by_scaling``), as IPOPT's exchange loop
 A start the checker already passes counts as an answer too. A run its line search
 stopped outside runs once more from its least violating point (``_restarts``); if that
 run stops outside too, the start runs again with the elastic slack priced ten times
-higher (``_repriced``).
+higher (``_repriced``). If no point of any start passes the checker, each start's least
+violating end is brought inside by :mod:`.restoration` and run once more from there
+(``_restored``): a fallback, so every answer that certifies without it is unchanged.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from ...problem import SegmentTimeProblem
 from ..starts import start_rows
 from .local import REPRICED_ELASTIC_PRICE, run_lockstep
 from .reduction import PeakModel
+from .restoration import restore
 
 __all__ = ["PeakSQPResult", "solve_peak_sqp"]
 
@@ -44,6 +47,8 @@ class PeakSQPResult:
     restarts : dict of start index -> LocalRun, the runs restarted (:func:`_restarts`)
     repriced : dict of start index -> LocalRun, the starts run again at a higher slack
         price (:func:`_repriced`)
+    restored : dict of start index -> LocalRun, the runs from the restored points when no
+        other point certified (:func:`_restored`)
     """
 
     times_s: np.ndarray
@@ -55,11 +60,17 @@ class PeakSQPResult:
     wall_time_s: float
     restarts: dict = field(default_factory=dict)
     repriced: dict = field(default_factory=dict)
+    restored: dict = field(default_factory=dict)
 
     @property
     def all_runs(self) -> list:
-        """The runs, then the restarts, then the repriced runs."""
-        return [*self.runs, *self.restarts.values(), *self.repriced.values()]
+        """The runs, then the restarts, the repriced runs and the restored ones."""
+        return [
+            *self.runs,
+            *self.restarts.values(),
+            *self.repriced.values(),
+            *self.restored.values(),
+        ]
 
     @property
     def iterations(self) -> int:
@@ -98,28 +109,25 @@ def solve_peak_sqp(
     runs = run_lockstep(model, rows, tolerance=tolerance, max_iterations=max_iterations)
     restarts = _restarts(model, runs, tolerance=tolerance, max_iterations=max_iterations)
     repriced = _repriced(model, rows, restarts, tolerance=tolerance, max_iterations=max_iterations)
-    owners = [*range(len(runs)), *restarts, *repriced]  # the start of each end point
-    ends = np.array([run.times_s for run in [*runs, *restarts.values(), *repriced.values()]])
-    # The checker's, for all runs in one call.
-    end_violation = problem.evaluate(ends, unlimited_peaks=False).check.max_violation
-    candidates = [
-        _certified_point(problem, times, v, tolerance)
-        for times, v in zip(ends, end_violation, strict=True)
-    ]
-    totals = np.full(len(runs), np.nan)
-    for owner, (times, ok) in zip(owners, candidates, strict=True):
-        if ok:
-            totals[owner] = np.fmin(totals[owner], times.sum())
+    owned = [*enumerate(runs), *restarts.items(), *repriced.items()]  # (start index, run)
+    ends = _judged_ends(problem, owned, tolerance)
     clipped = np.clip(rows, *problem.time_bounds_s)
     start_violation = problem.evaluate(clipped, unlimited_peaks=False).check.max_violation
-    candidates += [
-        (times, True) for times, v in zip(clipped, start_violation, strict=True) if v <= tolerance
-    ]
-    certified = [times for times, ok in candidates if ok]
+    passed = start_violation <= tolerance
+    passed_starts = [times for times, ok in zip(clipped, passed, strict=True) if ok]
+    restored = {}
+    if not passed_starts and not any(end.certified for end in ends):
+        restored = _restored(model, owned, tolerance=tolerance, max_iterations=max_iterations)
+        ends += _judged_ends(problem, list(restored.items()), tolerance)
+    totals = np.full(len(runs), np.nan)
+    for end in ends:
+        if end.certified:
+            totals[end.owner] = np.fmin(totals[end.owner], end.answer_s.sum())
+    certified = [end.answer_s for end in ends if end.certified] + passed_starts
     if certified:
         best = min(certified, key=lambda t: float(t.sum()))
     else:
-        best = ends[int(np.argmin(end_violation))]
+        best = min(ends, key=lambda end: end.violation).times_s
     return PeakSQPResult(
         times_s=best,
         certified=bool(certified),
@@ -130,6 +138,7 @@ def solve_peak_sqp(
         wall_time_s=time.perf_counter() - wall_start,
         restarts=restarts,
         repriced=repriced,
+        restored=restored,
     )
 
 
@@ -180,6 +189,53 @@ def _stopped_outside(run, tolerance: float) -> bool:
 
 def _violation(problem: SegmentTimeProblem, times: np.ndarray) -> float:
     return float(problem.evaluate(times[None, :]).check.max_violation[0])
+
+
+@dataclass(frozen=True)
+class _End:
+    """A run's end as the exact checker judged it."""
+
+    owner: int  # the start's index
+    times_s: np.ndarray  # the run's end
+    violation: float  # the checker's max_violation there
+    answer_s: np.ndarray  # the end, or the end scaled exactly if it was outside
+    certified: bool  # the checker passes answer_s
+
+
+def _judged_ends(problem: SegmentTimeProblem, owned: list, tolerance: float) -> list[_End]:
+    """The ends of the runs ``owned`` ((start index, LocalRun) pairs), judged in one call."""
+    if not owned:
+        return []
+    ends = np.array([run.times_s for _, run in owned])
+    violations = problem.evaluate(ends, unlimited_peaks=False).check.max_violation
+    judged = []
+    for (owner, _), times, violation in zip(owned, ends, violations, strict=True):
+        answer, certified = _certified_point(problem, times, violation, tolerance)
+        judged.append(_End(owner, times, float(violation), answer, certified))
+    return judged
+
+
+def _restored(model: PeakModel, owned: list, *, tolerance: float, max_iterations: int) -> dict:
+    """Run again, from its least violating end brought inside (:func:`.restoration.restore`),
+    every start whose end can be restored.
+
+    For when no point passes the checker: on varied tasks 35641 and 35878 every run,
+    restart and repriced run stopped outside (the closest 4.2e-6 and 4.1e-8), with a
+    time on its upper bound, so no scaling could certify them; restored and run again,
+    each reached IPOPT's certified optimum. Returns {start index: the new run}.
+    """
+    closest: dict[int, np.ndarray] = {}
+    violation: dict[int, float] = {}
+    for owner, run in owned:
+        if owner not in closest or run.violation < violation[owner]:
+            closest[owner], violation[owner] = run.times_s, run.violation
+    restored = {owner: restore(model, times) for owner, times in sorted(closest.items())}
+    restored = {owner: times for owner, times in restored.items() if times is not None}
+    if not restored:
+        return {}
+    points = np.array(list(restored.values()))
+    again = run_lockstep(model, points, tolerance=tolerance, max_iterations=max_iterations)
+    return dict(zip(restored, again, strict=True))
 
 
 def _certified_point(problem, times, violation: float, tolerance: float):

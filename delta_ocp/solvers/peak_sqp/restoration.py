@@ -1,0 +1,64 @@
+"""Feasibility restoration: the shortest steps in the times that bring a point inside.
+
+A run that the line search stops just outside the limits is often next to the optimum
+(varied task 35878: 4.1e-8 outside and 3e-8 below IPOPT's certified total), and when a
+time sits on its upper bound the exact time scaling cannot bring it inside. A Gauss-
+Newton step on the near-active exact peaks can:
+
+    min |d|^2 / 2   s.t.   g + G d <= -margin,   lower <= t + d <= upper
+
+(the SQP's rows, :mod:`.reduction`, without the objective), repeated from the new point
+until the model's rows are within ``FEASIBILITY_TARGET``. The step is the least change
+of the times that meets the rows to first order; near a point outside by e it moves the
+total by about e times the rows' multipliers, so a local SQP run from the restored
+point (:mod:`.solve`) finishes the descent inside.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .local import FEASIBILITY_TARGET, _box_rows, _steady_rows
+from .qp import solve_dense_qp
+from .reduction import PeakModel
+
+__all__ = ["MAX_RESTORATION_STEPS", "restore"]
+
+#: Gauss-Newton steps before giving up on a point (the two tasks that needed it took 1
+#: to 5 from points 4e-8 to 2e-3 outside).
+MAX_RESTORATION_STEPS = 10
+#: How far inside the rows each step aims: a tenth of the target, so that the rows'
+#: curvature over a step of the size of the violation leaves the point inside it.
+MARGIN = 0.1 * FEASIBILITY_TARGET
+
+
+def restore(model: PeakModel, times_s) -> np.ndarray | None:
+    """Return a point within ``FEASIBILITY_TARGET`` by the model's rows, reached from
+    ``times_s`` by least-norm steps, or None (a step's rows are inconsistent, or
+    ``MAX_RESTORATION_STEPS`` did not suffice)."""
+    lower, upper = model.problem.time_bounds_s
+    times = np.clip(np.asarray(times_s, dtype=float), lower, upper)
+    for _ in range(MAX_RESTORATION_STEPS + 1):
+        point = model.linearise(times)
+        if point.max_violation <= FEASIBILITY_TARGET:
+            return times
+        step = _least_norm_step(point, lower, upper)
+        if step is None:
+            return None
+        times = np.clip(times + step, lower, upper)
+    return None
+
+
+def _least_norm_step(point, lower, upper) -> np.ndarray | None:
+    gradients = point.kept_gradients
+    values = point.values[point.kept]
+    moving = ~_steady_rows(gradients, values)
+    times = point.times_s
+    n = times.size
+    matrix = np.concatenate([gradients[moving], _box_rows(n)])
+    bounds = np.concatenate([-values[moving] - MARGIN, upper - times, times - lower])
+    try:
+        solution = solve_dense_qp(np.eye(n), np.zeros(n), matrix, bounds)
+    except RuntimeError:  # NNLS out of iterations
+        return None
+    return None if solution is None else solution.x
