@@ -406,3 +406,29 @@ def replace_bounds(problem, bounds):
     return dk.SegmentTimeProblem(
         problem.key_points_mm, problem.limits, time_bounds_s=bounds, degrees=problem.degrees
     )
+
+
+def test_restored_points_pass_the_independent_check():
+    """Optima of the paper's a400 case, random tasks and a jerk-limited one moved by up to
+    1e-3 of each time, mostly outside the limits: ``restore`` returns a point in the box
+    that the independent checker passes, never far (its steps are the least changes, so
+    about the perturbation away at most)."""
+    from delta_ocp.solvers.peak_sqp.restoration import restore
+
+    rng = np.random.default_rng(11)
+    restored = 0
+    for index, problem in enumerate(_problems()[:6]):  # the 3-5-3 task has no feasible point
+        result = solve(problem, "sqp", seed=index)
+        assert result.success
+        optimum = result.x
+        model = PeakModel(problem)
+        lower, upper = problem.time_bounds_s
+        for _ in range(6):
+            moved = np.clip(optimum * (1.0 + rng.uniform(-1e-3, 1e-3, optimum.size)), lower, upper)
+            point = restore(model, moved)
+            assert point is not None  # next to a feasible point, the steps always arrive
+            restored += independent_violation(problem, moved) > 1e-9
+            assert np.all((point >= lower) & (point <= upper))
+            assert independent_violation(problem, point) <= 1e-9 + 1e-11
+            assert np.abs(point - moved).max() <= 4e-3 * optimum.max()
+    assert restored >= 10  # most moves went outside, and came back
