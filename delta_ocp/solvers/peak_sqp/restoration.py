@@ -24,11 +24,14 @@ from .reduction import PeakModel
 
 __all__ = ["MAX_RESTORATION_STEPS", "restore"]
 
-#: Gauss-Newton steps before giving up on a point (the two tasks that needed it took 1
-#: to 5 from points 4e-8 to 2e-3 outside).
+#: Gauss-Newton steps before giving up on a point. On the two tasks that needed it
+#: (varied 35641 and 35878) the starts' least violating ends took 1 to 3 steps from 4e-8
+#: to 2.2e-4 outside; from two ends 1.2e-3 and 5.6e-3 outside the first step's rows
+#: were inconsistent (no step in the box meets them to first order).
 MAX_RESTORATION_STEPS = 10
-#: How far inside the rows each step aims: a tenth of the target, so that the rows'
-#: curvature over a step of the size of the violation leaves the point inside it.
+#: How far inside the rows each step aims (a tenth of the target): a step that lands
+#: within the rows' curvature of their linearisation is then still inside the target;
+#: where it is not, the next step starts from there.
 MARGIN = 0.1 * FEASIBILITY_TARGET
 
 
