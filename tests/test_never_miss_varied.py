@@ -189,7 +189,10 @@ the sixth block's CPU add one SQP miss). History of the runs:
   (``RESTORED_RUNS``): when no point of any start passes the checker, each start's least
   violating end is brought inside by least-norm steps and run again. Both reach the
   reference; the fallback runs on no task where something certifies, so the other
-  5,998 tasks' answers are as judged. The SQP: 6 misses in 6,000.
+  5,998 tasks' answers are as judged. The SQP: 6 misses in 6,000. Then block 36000 on
+  4806ae0 (the AMD EPYC), two processes for 71 min with ``.ci/run`` beside them for
+  most of it, stopped for time: 511 tasks judged (36000-36496 and 14 of
+  36497-36525), **no miss**. The block's end-of-run checks did not run.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
