@@ -245,17 +245,22 @@ def _qp_step(point: Linearisation, hessian, lower, upper, radius, price: float):
 
 
 def _plain_or_elastic_step(point: Linearisation, hessian, lower, upper, radius, price):
+    moving, gradients, values = qp_rows(point)
+    step = _plain_or_elastic_qp(point, hessian, gradients, values, lower, upper, radius, price)
+    if step is None:
+        return None
+    multipliers = np.zeros(moving.size)  # one per kept row, 0 for the steady ones
+    multipliers[moving] = step[1]
+    return step[0], multipliers
+
+
+def qp_rows(point: Linearisation):
+    """(mask over the kept rows, gradients, values) of the rows that enter the QP: the
+    kept rows less the steady ones (:func:`_steady_rows`)."""
     gradients = point.kept_gradients
     values = point.values[point.kept]
     moving = ~_steady_rows(gradients, values)
-    step = _plain_or_elastic_qp(
-        point, hessian, gradients[moving], values[moving], lower, upper, radius, price
-    )
-    if step is None:
-        return None
-    multipliers = np.zeros(values.size)  # one per kept row, 0 for the steady ones
-    multipliers[moving] = step[1]
-    return step[0], multipliers
+    return moving, gradients[moving], values[moving]
 
 
 def _steady_rows(gradients, values) -> np.ndarray:

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .local import FEASIBILITY_TARGET, _box_rows, _steady_rows
+from .local import FEASIBILITY_TARGET, _box_rows, qp_rows
 from .qp import solve_dense_qp
 from .reduction import PeakModel
 
@@ -53,13 +53,11 @@ def restore(model: PeakModel, times_s) -> np.ndarray | None:
 
 
 def _least_norm_step(point, lower, upper) -> np.ndarray | None:
-    gradients = point.kept_gradients
-    values = point.values[point.kept]
-    moving = ~_steady_rows(gradients, values)
+    _, gradients, values = qp_rows(point)  # the SQP's own rows
     times = point.times_s
     n = times.size
-    matrix = np.concatenate([gradients[moving], _box_rows(n)])
-    bounds = np.concatenate([-values[moving] - MARGIN, upper - times, times - lower])
+    matrix = np.concatenate([gradients, _box_rows(n)])
+    bounds = np.concatenate([-values - MARGIN, upper - times, times - lower])
     try:
         solution = solve_dense_qp(np.eye(n), np.zeros(n), matrix, bounds)
     except RuntimeError:  # NNLS out of iterations

@@ -224,12 +224,11 @@ def _restored(model: PeakModel, owned: list, *, tolerance: float, max_iterations
     time on its upper bound, so no scaling could certify them; restored and run again,
     each reached IPOPT's certified optimum. Returns {start index: the new run}.
     """
-    closest: dict[int, np.ndarray] = {}
-    violation: dict[int, float] = {}
+    closest: dict = {}  # start index -> its least violating run
     for owner, run in owned:
-        if owner not in closest or run.violation < violation[owner]:
-            closest[owner], violation[owner] = run.times_s, run.violation
-    restored = {owner: restore(model, times) for owner, times in sorted(closest.items())}
+        if owner not in closest or run.violation < closest[owner].violation:
+            closest[owner] = run
+    restored = {owner: restore(model, run.times_s) for owner, run in sorted(closest.items())}
     restored = {owner: times for owner, times in restored.items() if times is not None}
     if not restored:
         return {}
