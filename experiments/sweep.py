@@ -142,23 +142,39 @@ class _Dispatcher:
         target = self.config.chunk_target_s / max(self.cost_per_unit_s, 1e-6)
         return int(min(MAX_CHUNK_UNITS, max(1, math.ceil(target))))
 
-    def _send(self, start: int, stop: int, alone: bool) -> None:
+    def _send(self, start: int, stop: int, alone: bool) -> bool:
+        """Submit units ``start..stop-1``; False if the executor broke since the last wait.
+
+        A local pool breaks when a worker dies, and may do so between ``wait`` and the
+        next submit: its chunks in flight then fail at the next ``_collect``, which
+        resets it, so the chunk is sent later. With nothing in flight to tell, the pool
+        is reset here and the chunk sent to the fresh one.
+        """
         deadline = time.monotonic() + self.config.unit_timeout_s * (stop - start)
-        future = self.executor.submit(run_chunk, self.config.source_text, start, stop)
+        try:
+            future = self.executor.submit(run_chunk, self.config.source_text, start, stop)
+        except Exception as exc:  # the executor's: a pool broken by a dead worker
+            logger.warning("could not send units %d..%d: %s", start, stop - 1, exc)
+            if self.in_flight:
+                return False
+            self.executor.reset()
+            future = self.executor.submit(run_chunk, self.config.source_text, start, stop)
         self.in_flight[future] = _Chunk(start, stop, deadline, alone)
         logger.debug("sent units %d..%d%s", start, stop - 1, " (alone)" if alone else "")
+        return True
 
     def _fill(self) -> None:
         if self.suspects:  # alone: nothing else in flight
             if not self.in_flight:
                 unit = heapq.heappop(self.suspects)
-                self._send(unit, unit + 1, alone=True)
+                self._send(unit, unit + 1, alone=True)  # nothing in flight: always sent
             return
         while (
             len(self.in_flight) < self.executor.n_workers and self.next_unit < self.config.n_units
         ):
             stop = min(self.next_unit + self._chunk_size(), self.config.n_units)
-            self._send(self.next_unit, stop, alone=False)
+            if not self._send(self.next_unit, stop, alone=False):
+                return
             self.next_unit = stop
 
     # --- collecting ------------------------------------------------------------------------

@@ -8,6 +8,9 @@ import signal
 import subprocess
 import sys
 import time
+from concurrent.futures import Future
+from concurrent.futures.process import BrokenProcessPool
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -16,7 +19,7 @@ from sweep_faults import register_fault_solvers
 
 from experiments.cli import main
 from experiments.config import ConfigError
-from experiments.sweep import run_sweep
+from experiments.sweep import _Dispatcher, run_sweep
 from experiments.sweep_config import parse_sweep_config
 
 LIMITS = """
@@ -158,6 +161,59 @@ def test_a_dying_worker_is_recorded_retried_once_and_the_sweep_goes_on(tmp_path)
     # solved on its retry.
     assert (alive["status"] == "success").all() and alive["attempts"].isin([1, 2]).all()
     assert outcome.n_failures >= 2 * 3  # two failed starts per dying unit
+
+
+class _PoolBrokenAfterTheFirstResult:
+    """A fake executor: the first chunk succeeds, and before the dispatcher's next submit
+    the pool breaks (a worker died under the second chunk), as a process pool may do
+    between ``wait`` and ``submit``.
+    """
+
+    n_workers = 2
+    failure_breaks_all = True
+
+    def __init__(self) -> None:
+        self.broken = False
+        self.resets = 0
+        self.sent: list[tuple[int, int]] = []
+
+    def submit(self, function, source_text, start, stop):
+        if self.broken:
+            raise BrokenProcessPool("a child process terminated abruptly")
+        self.sent.append((start, stop))
+        future = Future()
+        if len(self.sent) == 2:  # its worker dies once the first chunk is done
+            future.dying = True
+        else:
+            future.set_result([(u, {"unit": u, "wall_time_s": 0.01}) for u in range(start, stop)])
+        return future
+
+    def wait(self, futures, timeout):
+        done = {f for f in futures if f.done()}
+        for future in futures:  # then the worker dies: the pool breaks, its futures fail
+            if getattr(future, "dying", False) and not future.done():
+                future.set_exception(BrokenProcessPool("a child process terminated abruptly"))
+                self.broken = True
+        return done
+
+    def reset(self) -> None:
+        self.broken = False
+        self.resets += 1
+
+
+def test_a_pool_that_breaks_between_wait_and_submit_loses_no_unit():
+    executor = _PoolBrokenAfterTheFirstResult()
+    config = SimpleNamespace(n_units=4, unit_timeout_s=60.0, chunk_target_s=0.01, source_text="")
+    written = []
+    journal = SimpleNamespace(append=written.append)
+    bar = SimpleNamespace(update=lambda n: None)
+    dispatcher = _Dispatcher(config, executor, journal, bar, next_unit=0)
+    dispatcher.run()
+    assert [row["unit"] for row in written] == [0, 1, 2, 3]
+    assert executor.resets == 1
+    # Unit 1 was in flight when its worker died: one failed start, then solved alone.
+    assert [row["attempts"] for row in written] == [1, 2, 1, 1]
+    assert written[1]["first_status"] == "worker_died"
 
 
 def test_a_unit_dying_once_is_retried_and_solved(tmp_path):
