@@ -36,6 +36,7 @@ _EXPORTS = {
     "PAPER_GEOMETRY": "robot.geometry",
     "PAPER_ASSEMBLY": "robot.kinematics",
     "PAPER_BRANCH": "robot.kinematics",
+    "cartesian_velocity": "robot.kinematics",
     "forward_kinematics": "robot.kinematics",
     "inverse_kinematics": "robot.kinematics",
     "jacobian": "robot.kinematics",

@@ -27,7 +27,7 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from delta_ocp import forward_kinematics, jacobian
+from delta_ocp import cartesian_velocity, forward_kinematics
 from delta_ocp._logging import get_logger
 from delta_ocp.problem import SegmentTimeProblem
 from delta_ocp.trajectory.piecewise import PiecewisePolynomial
@@ -148,8 +148,8 @@ def _joint_figure(problem: SegmentTimeProblem, times_s, title: str, path: Path) 
 def _cartesian_samples(problem: SegmentTimeProblem, spline: JointSpline, num: int = 801):
     samples = spline.sample(num)
     points = forward_kinematics(samples["position_rad"], problem.geometry)
-    velocity = np.einsum(
-        "nij,nj->ni", jacobian(samples["position_rad"], problem.geometry), samples["velocity_rad_s"]
+    velocity = cartesian_velocity(
+        samples["position_rad"], samples["velocity_rad_s"], problem.geometry, points_mm=points
     )
     return samples["time_s"], points, np.linalg.norm(velocity, axis=1)
 

@@ -18,6 +18,7 @@ from delta_ocp import (
     JointLimitError,
     SingularityError,
     UnreachablePointError,
+    cartesian_velocity,
     forward_kinematics,
     inverse_kinematics,
     jacobian,
@@ -183,6 +184,22 @@ def test_inverse_jacobian_matches_central_differences_of_ik():
     assert np.max(np.abs(inverse - fd) / scale) < 1e-6
 
 
+def test_cartesian_velocity_matches_central_differences_of_fk_along_the_rates():
+    # d/dh FK(q + h q') at h = 0 is the effector velocity for joint rates q'.
+    angles = random_joint_angles(seed=5, count=200)
+    rates = np.random.default_rng(6).normal(scale=5.0, size=angles.shape)  # rad/s
+    step = 1e-7  # s
+    fd = (forward_kinematics(angles + step * rates) - forward_kinematics(angles - step * rates)) / (
+        2.0 * step
+    )
+    velocity = cartesian_velocity(angles, rates)
+    scale = np.abs(fd).max(axis=1, keepdims=True)
+    assert np.max(np.abs(velocity - fd) / scale) < 1e-6
+    # The closed form agrees with the Jacobian's LAPACK solve to rounding.
+    product = np.einsum("nij,nj->ni", jacobian(angles), rates)
+    assert np.max(np.abs(velocity - product) / scale) < 1e-11
+
+
 def singular_pose(theta1_deg: float, tilt_deg: float) -> tuple[np.ndarray, np.ndarray]:
     """A serial singularity of arm 1, built from the geometry alone.
 
@@ -247,6 +264,8 @@ def test_serial_singularity_is_detected(theta1_deg, tilt_deg):
     assert abs(rod_length_residual_mm(angles[0], point, 0)) < 1e-8
     with pytest.raises(SingularityError, match=r"serial singularity of arm\(s\) \[1\]"):
         jacobian(angles)
+    with pytest.raises(SingularityError, match=r"serial singularity of arm\(s\) \[1\]"):
+        cartesian_velocity(angles, np.ones(3))
     # A regular pose nearby is accepted.
     moved = angles.copy()
     moved[0] += 1e-3

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..robot.kinematics import forward_kinematics, jacobian
+from ..robot.kinematics import cartesian_velocity, forward_kinematics
 
 __all__ = [
     "MIN_SAMPLES",
@@ -103,8 +103,7 @@ def cartesian_metrics(trajectory, key_points_mm, geometry, clearance=None) -> Ca
     lift = lift / np.linalg.norm(lift)
     heights = (points - key_points[0]) @ lift
     deviation = distance_to_polyline_mm(points, key_points)
-    jacobians = jacobian(angles, geometry, points_mm=points)
-    velocity = np.einsum("nij,nj->ni", jacobians, trajectory.velocity(times))
+    velocity = cartesian_velocity(angles, trajectory.velocity(times), geometry, points_mm=points)
     chords = np.linalg.norm(np.diff(points, axis=0), axis=1)
     return CartesianMetrics(
         peak_height_mm=float(np.max(heights)),

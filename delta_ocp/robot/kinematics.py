@@ -32,6 +32,7 @@ from .geometry import PAPER_GEOMETRY, DeltaGeometry
 __all__ = [
     "PAPER_ASSEMBLY",
     "PAPER_BRANCH",
+    "cartesian_velocity",
     "forward_kinematics",
     "inverse_kinematics",
     "jacobian",
@@ -237,20 +238,13 @@ def forward_kinematics(
     return points[0] if single else points
 
 
-def jacobian(
-    angles_rad,
-    geometry: DeltaGeometry = PAPER_GEOMETRY,
-    *,
-    assembly: int = PAPER_ASSEMBLY,
-    points_mm=None,
-) -> np.ndarray:
-    """Return J (mm/rad), shape (N, 3, 3), with Cartesian velocity = J @ joint rates.
+def _rod_system(angles_rad, geometry: DeltaGeometry, assembly: int, points_mm):
+    """Return (angles, rods, J_theta) of the loop closures |p - C_i(theta_i)|^2 = L2^2.
 
-    From the loop closures |p - C_i(theta_i)|^2 = L2^2: ``J_p p_dot + J_theta theta_dot = 0``
-    so ``J = -J_p^{-1} J_theta``. Raises :class:`SingularityError` where J_p (parallel
-    singularity) or J_theta (serial singularity) is numerically singular.
-    ``points_mm`` (N, 3), if given, must be ``forward_kinematics(angles_rad, geometry,
-    assembly=assembly)``: a caller that has the points saves computing them again.
+    ``rods`` (N, arm, xyz) are p - C_i and ``J_theta`` (N, arm) the closures' partial
+    derivatives in theta_i: ``rods @ p_dot = -J_theta * theta_dot``. Raises
+    :class:`SingularityError` where ``rods`` (parallel singularity) or ``J_theta``
+    (serial singularity) is numerically singular.
     """
     angles = np.atleast_2d(np.asarray(angles_rad, dtype=float))
     if points_mm is None:
@@ -288,18 +282,68 @@ def jacobian(
         raise SingularityError(
             f"joint angles {np.degrees(angles[bad]).round(6).tolist()} deg are singular ({kind})"
         )
+    return angles, rods, j_theta
+
+
+def jacobian(
+    angles_rad,
+    geometry: DeltaGeometry = PAPER_GEOMETRY,
+    *,
+    assembly: int = PAPER_ASSEMBLY,
+    points_mm=None,
+) -> np.ndarray:
+    """Return J (mm/rad), shape (N, 3, 3), with Cartesian velocity = J @ joint rates.
+
+    From the loop closures |p - C_i(theta_i)|^2 = L2^2: ``J_p p_dot + J_theta theta_dot = 0``
+    so ``J = -J_p^{-1} J_theta``. Raises :class:`SingularityError` where J_p (parallel
+    singularity) or J_theta (serial singularity) is numerically singular.
+    ``points_mm`` (N, 3), if given, must be ``forward_kinematics(angles_rad, geometry,
+    assembly=assembly)``: a caller that has the points saves computing them again.
+    """
+    _, rods, j_theta = _rod_system(angles_rad, geometry, assembly, points_mm)
     return -np.linalg.solve(rods, j_theta[:, :, None] * np.eye(3)[None])
 
 
-def _frobenius_condition(matrices: np.ndarray) -> np.ndarray:
-    """Return |A|_F |A^-1|_F of (N, 3, 3) matrices, inf where det A = 0 (closed form)."""
+def cartesian_velocity(
+    angles_rad,
+    rates_rad_s,
+    geometry: DeltaGeometry = PAPER_GEOMETRY,
+    *,
+    assembly: int = PAPER_ASSEMBLY,
+    points_mm=None,
+) -> np.ndarray:
+    """Return the effector velocity J(q) q' in mm/s, shape (N, 3), for joint rates q'.
+
+    The same as ``jacobian(q) @ q'`` (and the same singularity errors) to rounding, at a
+    fraction of the cost: the rod matrices are solved by their adjugate (Cramer's rule),
+    which is accurate to about their condition number times the rounding unit, and
+    :func:`_rod_system` has refused every matrix whose condition number exceeds
+    :data:`SINGULAR_CONDITION_NUMBER`. ``points_mm`` as in :func:`jacobian`.
+    """
+    _, rods, j_theta = _rod_system(angles_rad, geometry, assembly, points_mm)
+    rhs = j_theta * np.atleast_2d(np.asarray(rates_rad_s, dtype=float))
+    adjugate, det = _adjugate(rods)
+    rows = [sum(adjugate[3 * r + k] * rhs[:, k] for k in range(3)) for r in range(3)]
+    return -np.stack(rows, axis=-1) / det[:, None]
+
+
+def _adjugate(matrices: np.ndarray) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
+    """Return the adjugate's entries (row-major) and the determinants of (N, 3, 3) matrices.
+
+    A^-1 = adj(A) / det(A).
+    """
     (a, b, c), (d, e, f), (g, h, i) = ([matrices[:, r, k] for k in range(3)] for r in range(3))
     adjugate = (
         e * i - f * h, c * h - b * i, b * f - c * e,
         f * g - d * i, a * i - c * g, c * d - a * f,
         d * h - e * g, b * g - a * h, a * e - b * d,
     )  # fmt: skip
-    det = a * adjugate[0] + b * adjugate[3] + c * adjugate[6]
+    return adjugate, a * adjugate[0] + b * adjugate[3] + c * adjugate[6]
+
+
+def _frobenius_condition(matrices: np.ndarray) -> np.ndarray:
+    """Return |A|_F |A^-1|_F of (N, 3, 3) matrices, inf where det A = 0 (closed form)."""
+    adjugate, det = _adjugate(matrices)
     adjugate_norm = np.sqrt(sum(entry * entry for entry in adjugate))
     norm = np.sqrt(np.einsum("nij,nij->n", matrices, matrices))
     with np.errstate(divide="ignore", invalid="ignore"):
