@@ -3,7 +3,9 @@
 Then the Jacobian as it is (singularity screened by the closed-form Frobenius
 condition number, the SVD only near the threshold) against the same Jacobian with
 ``np.linalg.cond`` (an SVD) of every point, side by side on the samples of one run's
-Cartesian metrics (a 0.26 s paper motion at 10 kHz), and ``cartesian_metrics`` itself,
+Cartesian metrics (a 0.26 s paper motion at 10 kHz); the effector velocity
+``cartesian_velocity`` (the adjugate, one right-hand side) against ``jacobian @ q'``
+(LAPACK, three right-hand sides) on the same samples; and ``cartesian_metrics`` itself,
 which every run row pays.
 
 Run: ``python benchmarks/bench_kinematics.py``. Target: numeric IK
@@ -23,7 +25,12 @@ from _timing import machine, timeit
 from delta_ocp.analysis.cartesian import cartesian_metrics, sample_times_s
 from delta_ocp.problem import paper_problem
 from delta_ocp.robot import kinematics
-from delta_ocp.robot.kinematics import forward_kinematics, inverse_kinematics, jacobian
+from delta_ocp.robot.kinematics import (
+    cartesian_velocity,
+    forward_kinematics,
+    inverse_kinematics,
+    jacobian,
+)
 from delta_ocp.robot.kinematics_symbolic import build_fk_function, build_ik_function
 from delta_ocp.solvers.registry import solve
 from delta_ocp.tasks.gate_path import PAPER_KEY_POINTS_MM
@@ -93,6 +100,23 @@ def jacobian_figures() -> None:
     screen = timeit(
         lambda: jacobian(angles, problem.geometry, points_mm=points), repeats=7, min_time_s=0.2
     )
+    rates = trajectory.velocity(sample_times_s(trajectory))
+
+    def velocity_by_jacobian():
+        return np.einsum("nij,nj->ni", jacobian(angles, problem.geometry, points_mm=points), rates)
+
+    by_jacobian = timeit(
+        velocity_by_jacobian,
+        repeats=7,
+        min_time_s=0.2,
+    )
+    by_adjugate = timeit(
+        lambda: cartesian_velocity(angles, rates, problem.geometry, points_mm=points),
+        repeats=7,
+        min_time_s=0.2,
+    )
+    product = np.einsum("nij,nj->ni", jacobian(angles, problem.geometry), rates)
+    gap = np.max(np.abs(cartesian_velocity(angles, rates, problem.geometry) - product))
     metrics = timeit(
         lambda: cartesian_metrics(trajectory, problem.key_points_mm, problem.geometry),
         repeats=7,
@@ -102,6 +126,12 @@ def jacobian_figures() -> None:
         f"Jacobian of {len(angles)} samples: SVD of every point {svd[0] * 1e3:.2f} ms "
         f"(min {svd[1] * 1e3:.2f}), screened with the points given {screen[0] * 1e3:.2f} ms "
         f"(min {screen[1] * 1e3:.2f}): {svd[1] / screen[1]:.1f}x; identical: {same}"
+    )
+    print(
+        f"effector velocity of the same samples: jacobian @ q' {by_jacobian[0] * 1e3:.2f} ms "
+        f"(min {by_jacobian[1] * 1e3:.2f}), cartesian_velocity {by_adjugate[0] * 1e3:.2f} ms "
+        f"(min {by_adjugate[1] * 1e3:.2f}): {by_jacobian[1] / by_adjugate[1]:.1f}x; "
+        f"largest difference {gap:.1e} mm/s (peak {np.max(np.abs(product)):.0f})"
     )
     print(f"cartesian_metrics of one run: {metrics[0] * 1e3:.2f} ms (min {metrics[1] * 1e3:.2f})")
 
