@@ -100,7 +100,7 @@ def test_default_run_from_any_directory(tmp_path):
     assert completed.returncode == 0, completed.stderr
     out = tmp_path / "results" / "paper"
     _, rows = read_runs(out / "runs.csv")
-    assert len(rows) == 4 * 5 * 30  # cases x solvers x seeds
+    assert len(rows) == 4 * 6 * 30  # cases x labels (PSO x 2, graded PSO x 2, IPOPT, SQP) x seeds
     assert (out / "plots" / "paper-v10_t0.05" / "fig10_convergence.png").is_file()
     committed = Path(__file__).resolve().parents[1] / "results" / "paper" / "runs.csv"
     if not committed.is_file():
