@@ -620,7 +620,8 @@ def test_varied_tasks_1000(first_seed):
                 stream.write(f"above the reference by its tolerance only: {TOLERANCE_ONLY}\n")
                 stream.write(f"known misses met: {sorted(KNOWN_SEEN)}\n")
     assert all(coverage[kind] >= 10 for kind in coverage), coverage
-    assert KNOWN_SEEN == {key for key in KNOWN_MISSES if key[0] in TASKS_RUN}, KNOWN_SEEN
+    expected = {key for key in KNOWN_MISSES if key[0] in TASKS_RUN and _missed_here(key)}
+    assert KNOWN_SEEN == expected, KNOWN_SEEN
 
 
 def _miss_if_cpu_tied(seed: int):
@@ -669,7 +670,48 @@ KNOWN_MISSES = {
     (34_010, "sqp"): "a local optimum 5.7 % above from all 5 starts (IPOPT: the better one)",
     (34_629, "ipopt"): "a local optimum 1.39 % above from all 5 starts (the SQP: from 2 of 5)",
     (34_984, "sqp"): "a local optimum 0.051 % above from all 5 starts (IPOPT: from 2 of 5)",
+    (36_622, "sqp"): "all 4 starts, restarts and repriced runs stop 3e-3 to 1.5e-2 outside "
+    "the joint range, and no restoration step is consistent (IPOPT: from 2 of 4)",
 }
+
+
+def _cpu_name() -> str:
+    """This CPU as ``/proc/cpuinfo`` names it, "vendor family model" ("" where unknown)."""
+    fields = {}
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as stream:
+            for line in stream:
+                key, _, value = line.partition(":")
+                if not line.strip():
+                    break  # the first processor's block is enough
+                fields[key.strip()] = value.strip()
+    except OSError:
+        return ""
+    return " ".join(fields.get(key, "?") for key in ("vendor_id", "cpu family", "model"))
+
+
+#: Outcomes on the edge of a rounding error differ between CPUs (OpenBLAS and MUMPS pick
+#: their kernels, and with them where multiply and add are fused, by CPU). The tables
+#: below hold the outcomes judged on one CPU only; elsewhere the blocks' own hold.
+CPU = _cpu_name()
+#: The fifteenth pass's CPU: an AMD EPYC of family 26 (Zen 5, AVX-512), on which the
+#: known misses and the restored tasks were judged again (``-k "known_misses or
+#: restored"``) and block 36000 from task 36497 on.
+ZEN5 = "AuthenticAMD 26 2"
+#: Known misses that are not misses on some CPUs: on ZEN5 IPOPT reaches 34629's better
+#: optimum.
+NOT_MISSED_ON = {(34_629, "ipopt"): {ZEN5}}
+#: Misses on some CPUs only. 33580 as its tie rule builds it: on ZEN5 IPOPT fails from
+#: all five starts (restoration failed, or a locally infeasible relaxation) and answers
+#: its certified scaled start, 171 % above (on the block's CPU it reaches the reference).
+MISSED_ONLY_ON = {(33_580, "ipopt"): {ZEN5}}
+
+
+def _missed_here(key: tuple[int, str]) -> bool:
+    """Whether known miss ``key`` is expected on this CPU."""
+    if key in MISSED_ONLY_ON:
+        return CPU in MISSED_ONLY_ON[key]
+    return CPU not in NOT_MISSED_ON.get(key, ())
 
 
 #: Misses on CPU-tied tasks found by ``test_cpu_tied_varied_tasks`` on another CPU than
@@ -682,6 +724,7 @@ KNOWN_MISSES = {
 #: with both brought within 1e-12 of the limits, 8.1e-7 above it there (IPOPT passes).
 CPU_TIED_MISSES = {
     (33_580, "sqp"): "5.4e-4 above, 8.1e-7 at the floor (a key point on the range's end)",
+    (33_580, "ipopt"): "on ZEN5 only: no start solves, the scaled start answers (171 % above)",
 }
 
 
@@ -691,8 +734,8 @@ CPU_TIED_MISSES = {
 #: of it these six from block 33000 on. The default run keeps the three cheapest, one
 #: from each of the first three blocks (30065, 31016 and 32392: 23 s with their
 #: ``sqp_ipopt`` checks). The thirteenth pass's 35641 and 35878 are fixed
-#: (``RESTORED_RUNS``).
-SLOW_KNOWN_MISS_TASKS = frozenset({33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984})
+#: (``RESTORED_RUNS``); 36622 is block 36000's, found on ZEN5 (fifteenth pass).
+SLOW_KNOWN_MISS_TASKS = frozenset({33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984, 36_622})
 
 
 def _slow_if_listed(seed: int) -> list:
@@ -700,8 +743,12 @@ def _slow_if_listed(seed: int) -> list:
 
 
 def _known_miss(seed: int, solver: str, why: str):
-    mark = pytest.mark.xfail(strict=True, raises=AssertionError, reason=why)
-    return pytest.param(seed, solver, marks=[mark, *_slow_if_listed(seed)], id=f"{seed}-{solver}")
+    """A strict expected failure where the miss is expected on this CPU, else a test that
+    the solver reaches the reference."""
+    marks = _slow_if_listed(seed)
+    if _missed_here((seed, solver)):
+        marks.append(pytest.mark.xfail(strict=True, raises=AssertionError, reason=why))
+    return pytest.param(seed, solver, marks=marks, id=f"{seed}-{solver}")
 
 
 @pytest.mark.parametrize(
@@ -727,9 +774,20 @@ KNOWN_MISS_TASKS = sorted(
 )
 
 
+def _both_known(seed: int, tie_of_range: float):
+    """A task of the known misses; a strict expected failure where both solvers miss it
+    on this CPU (33580 as its tie rule builds it, on ZEN5)."""
+    table = CPU_TIED_MISSES if tie_of_range else KNOWN_MISSES
+    both = all(
+        (seed, solver) in table and _missed_here((seed, solver)) for solver in ("sqp", "ipopt")
+    )
+    why = "both solvers miss it on this CPU"
+    marks = [pytest.mark.xfail(strict=True, raises=AssertionError, reason=why)] if both else []
+    return pytest.param(seed, tie_of_range, marks=[*marks, *_slow_if_listed(seed)])
+
+
 @pytest.mark.parametrize(
-    ("seed", "tie_of_range"),
-    [pytest.param(*task, marks=_slow_if_listed(task[0])) for task in KNOWN_MISS_TASKS],
+    ("seed", "tie_of_range"), [_both_known(*task) for task in KNOWN_MISS_TASKS]
 )
 def test_sqp_then_ipopt_misses_none_of_the_known_misses(seed, tie_of_range):
     """``sqp_ipopt`` (both solvers, the lower answer kept) reaches the reference on
@@ -858,8 +916,13 @@ RESTORED_RUNS = (35_641, 35_878)
 @pytest.mark.parametrize("seed", RESTORED_RUNS)
 def test_starts_that_end_outside_everywhere_are_restored(seed):
     judged = _judged(seed)
-    assert judged.results["sqp"].info["restored"], "no start was restored"
+    restored = bool(judged.results["sqp"].info["restored"])
+    assert restored == (CPU not in CERTIFIED_UNRESTORED_ON.get(seed, ())), restored
     assert _solver_miss(seed, "sqp") is None
+
+
+#: Restored tasks on which a start certifies without the restoration on some CPUs.
+CERTIFIED_UNRESTORED_ON = {35_878: {ZEN5}}
 
 
 def test_a_start_restored_reaches_ipopts_optimum():
