@@ -48,7 +48,8 @@ generation hangs on the CPU's rounding), to judge the blocks again on a new CPU;
 
 **In 6,000 tasks IPOPT missed 3 and the SQP 6, never both on one task** (each block as
 the CPU that judged it builds it; the CPU-tied tasks of the first four judged again on
-the sixth block's CPU add one SQP miss). History of the runs:
+the sixth block's CPU add one SQP miss; on the fifteenth pass's CPU that task is
+missed by both, and block 36000, in part, adds one SQP miss). History of the runs:
 
 - First run (the loose solves then the SQP's, so a few tasks differ): 10 misses, the
   SQP 8 and IPOPT 4. 32 of its tasks had a key point on the joint range's end (within
@@ -193,6 +194,13 @@ the sixth block's CPU add one SQP miss). History of the runs:
   4806ae0 (the AMD EPYC), two processes for 71 min with ``.ci/run`` beside them for
   most of it, stopped for time: 511 tasks judged (36000-36496 and 14 of
   36497-36525), **no miss**. The block's end-of-run checks did not run.
+- Fifteenth pass, on a new CPU (``ZEN5``: an AMD EPYC of family 26). Block 36000
+  continued by a scratch loop over ``_miss`` on 0696974: 309 tasks (36497-36808), one
+  SQP miss, 36622 (every run stopped outside the joint range; IPOPT reaches the
+  reference): 806 of the block's tasks judged, 194 left. The known misses judged again
+  on this CPU: three outcomes move (``NOT_MISSED_ON``, ``MISSED_ONLY_ON``,
+  ``CERTIFIED_UNRESTORED_ON``), one of them 33580 as its tie rule builds it, which both
+  solvers miss here (IPOPT fails from every start).
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
