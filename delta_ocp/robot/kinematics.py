@@ -239,7 +239,7 @@ def forward_kinematics(
 
 
 def _rod_system(angles_rad, geometry: DeltaGeometry, assembly: int, points_mm):
-    """Return (angles, rods, J_theta) of the loop closures |p - C_i(theta_i)|^2 = L2^2.
+    """Return (rods, J_theta) of the loop closures |p - C_i(theta_i)|^2 = L2^2.
 
     ``rods`` (N, arm, xyz) are p - C_i and ``J_theta`` (N, arm) the closures' partial
     derivatives in theta_i: ``rods @ p_dot = -J_theta * theta_dot``. Raises
@@ -282,7 +282,7 @@ def _rod_system(angles_rad, geometry: DeltaGeometry, assembly: int, points_mm):
         raise SingularityError(
             f"joint angles {np.degrees(angles[bad]).round(6).tolist()} deg are singular ({kind})"
         )
-    return angles, rods, j_theta
+    return rods, j_theta
 
 
 def jacobian(
@@ -300,7 +300,7 @@ def jacobian(
     ``points_mm`` (N, 3), if given, must be ``forward_kinematics(angles_rad, geometry,
     assembly=assembly)``: a caller that has the points saves computing them again.
     """
-    _, rods, j_theta = _rod_system(angles_rad, geometry, assembly, points_mm)
+    rods, j_theta = _rod_system(angles_rad, geometry, assembly, points_mm)
     return -np.linalg.solve(rods, j_theta[:, :, None] * np.eye(3)[None])
 
 
@@ -320,7 +320,7 @@ def cartesian_velocity(
     :func:`_rod_system` has refused every matrix whose condition number exceeds
     :data:`SINGULAR_CONDITION_NUMBER`. ``points_mm`` as in :func:`jacobian`.
     """
-    _, rods, j_theta = _rod_system(angles_rad, geometry, assembly, points_mm)
+    rods, j_theta = _rod_system(angles_rad, geometry, assembly, points_mm)
     rhs = j_theta * np.atleast_2d(np.asarray(rates_rad_s, dtype=float))
     adjugate, det = _adjugate(rods)
     rows = [sum(adjugate[3 * r + k] * rhs[:, k] for k in range(3)) for r in range(3)]
