@@ -197,10 +197,10 @@ missed by both, and block 36000, in part, adds one SQP miss). History of the run
 - Fifteenth pass, on a new CPU (``ZEN5``: an AMD EPYC of family 26). Block 36000
   continued by a scratch loop over ``_miss`` on 0696974: 309 tasks (36497-36808), one
   SQP miss, 36622 (every run stopped outside the joint range; IPOPT reaches the
-  reference): 806 of the block's tasks judged, 194 left. The known misses judged again
-  on this CPU: three outcomes move (``NOT_MISSED_ON``, ``MISSED_ONLY_ON``,
-  ``CERTIFIED_UNRESTORED_ON``), one of them 33580 as its tie rule builds it, which both
-  solvers miss here (IPOPT fails from every start).
+  reference), fixed by a second fallback of eight random starts (``FALLBACK_RUNS``).
+  The known misses judged again on this CPU: three outcomes move (``NOT_MISSED_ON``,
+  ``MISSED_ONLY_ON``, ``CERTIFIED_UNRESTORED_ON``), one of them 33580 as its tie rule
+  builds it, which both solvers miss here (IPOPT fails from every start).
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
@@ -678,8 +678,6 @@ KNOWN_MISSES = {
     (34_010, "sqp"): "a local optimum 5.7 % above from all 5 starts (IPOPT: the better one)",
     (34_629, "ipopt"): "a local optimum 1.39 % above from all 5 starts (the SQP: from 2 of 5)",
     (34_984, "sqp"): "a local optimum 0.051 % above from all 5 starts (IPOPT: from 2 of 5)",
-    (36_622, "sqp"): "all 4 starts, restarts and repriced runs stop 3e-3 to 1.5e-2 outside "
-    "the joint range, and no restoration step is consistent (IPOPT: from 2 of 4)",
 }
 
 
@@ -742,8 +740,8 @@ CPU_TIED_MISSES = {
 #: of it these six from block 33000 on. The default run keeps the three cheapest, one
 #: from each of the first three blocks (30065, 31016 and 32392: 23 s with their
 #: ``sqp_ipopt`` checks). The thirteenth pass's 35641 and 35878 are fixed
-#: (``RESTORED_RUNS``); 36622 is block 36000's, found on ZEN5 (fifteenth pass).
-SLOW_KNOWN_MISS_TASKS = frozenset({33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984, 36_622})
+#: (``RESTORED_RUNS``), and so is the fifteenth pass's 36622 (``FALLBACK_RUNS``).
+SLOW_KNOWN_MISS_TASKS = frozenset({33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984})
 
 
 def _slow_if_listed(seed: int) -> list:
@@ -931,6 +929,38 @@ def test_starts_that_end_outside_everywhere_are_restored(seed):
 
 #: Restored tasks on which a start certifies without the restoration on some CPUs.
 CERTIFIED_UNRESTORED_ON = {35_878: {ZEN5}}
+
+
+#: Block 36000's SQP miss, found on ZEN5 (fifteenth pass): every run of its four starts,
+#: their restarts, repriced and restored runs stopped 3e-3 to 1.5e-2 outside the pulled
+#: joint range, where no restoration step is consistent. The fallback's eight random
+#: starts (``peak_sqp/solve.py``, ``FALLBACK_RANDOM_STARTS``) reach the reference from
+#: three of them.
+FALLBACK_RUNS = (36_622,)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", FALLBACK_RUNS)
+def test_a_task_that_no_default_start_certifies_is_solved_from_the_fallback(seed):
+    judged = _judged(seed)
+    assert judged.results["sqp"].info["fallback_starts"] > 0
+    assert _solver_miss(seed, "sqp") is None
+
+
+def test_the_fallback_starts_reach_ipopts_optimum():
+    """36622 without the expensive reference: the SQP certifies only from the fallback's
+    starts, and its total is within RELATIVE of IPOPT's certified one."""
+    seed = FALLBACK_RUNS[0]
+    problem = varied_task(seed)
+    sqp = solve(problem, "sqp", seed=seed)
+    assert sqp.info["fallback_starts"] > 0, sqp.message
+    n_default = sqp.info["n_starts"] - sqp.info["fallback_starts"]
+    certified = np.isfinite(sqp.history["outcome_total_s"])
+    assert not certified[:n_default].any() and certified[n_default:].any()
+    assert sqp.success and _certified_independently(problem, sqp.x)
+    ipopt = solve(problem, "ipopt", seed=seed)
+    assert ipopt.success and _certified_independently(problem, ipopt.x)
+    assert sqp.fun <= ipopt.fun * (1.0 + RELATIVE), (sqp.fun, ipopt.fun)
 
 
 def test_a_start_restored_reaches_ipopts_optimum():

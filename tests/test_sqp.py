@@ -311,6 +311,29 @@ def test_infeasible_box_ends_not_certified_at_its_least_violating_point():
     assert np.all(result.x <= 0.03 + 1e-15)
 
 
+def test_the_fallback_starts_run_only_when_nothing_certifies():
+    from delta_ocp.solvers.peak_sqp.solve import FALLBACK_RANDOM_STARTS
+
+    certified = solve(paper_problem(time_bounds_s=(0.01, 0.1)), "sqp", seed=3)
+    assert certified.success and certified.info["fallback_starts"] == 0
+    assert "random starts added" not in certified.message
+    infeasible = paper_problem(time_bounds_s=(0.01, 0.03))  # every point violates (above)
+    result = solve(infeasible, "sqp", seed=3)
+    assert result.status is dk.SolverStatus.NOT_CERTIFIED
+    assert result.info["fallback_starts"] == FALLBACK_RANDOM_STARTS
+    starts = result.history["start_s"]
+    assert starts.shape == (result.info["n_starts"], 4) == (len(result.info["iterations"]), 4)
+    fallback = starts[-FALLBACK_RANDOM_STARTS:]
+    # Drawn in the box, from their own seed stream: not the default random starts again.
+    assert np.all((fallback >= 0.01) & (fallback <= 0.03))
+    default = starts[:-FALLBACK_RANDOM_STARTS]
+    assert not any(np.allclose(row, other) for row in fallback for other in default)
+    again = solve(infeasible, "sqp", seed=3).history["start_s"]
+    assert np.array_equal(again, starts)
+    other_seed = solve(infeasible, "sqp", seed=4).history["start_s"][-FALLBACK_RANDOM_STARTS:]
+    assert not np.allclose(other_seed, fallback)
+
+
 @pytest.mark.parametrize("index", range(7))
 def test_kept_rows_are_the_rows_above_their_threshold_each_candidate_once(index):
     # Brute force over pairs: a row above its keep threshold is kept unless an earlier

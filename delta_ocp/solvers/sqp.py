@@ -78,6 +78,7 @@ def solve(problem: SegmentTimeProblem, options: SQPOptions, seed: int) -> RawSol
         + (f"; {len(result.restarts)} restarted" if result.restarts else "")
         + (f", {len(result.repriced)} repriced" if result.repriced else "")
         + (f", {len(result.restored)} restored" if result.restored else "")
+        + (f"; {result.fallback_starts} random starts added" if result.fallback_starts else "")
     )
     info = {
         "n_starts": len(result.runs),
@@ -87,6 +88,7 @@ def solve(problem: SegmentTimeProblem, options: SQPOptions, seed: int) -> RawSol
         "restarts": {int(i): run.reason for i, run in result.restarts.items()},
         "repriced": {int(i): run.reason for i, run in result.repriced.items()},
         "restored": {int(i): run.reason for i, run in result.restored.items()},
+        "fallback_starts": result.fallback_starts,
     }
     history = {"start_s": result.start_s, "outcome_total_s": result.outcome_total_s}
     return RawSolution.from_segment_times(

@@ -10,13 +10,15 @@ stopped outside runs once more from its least violating point (``_restarts``); i
 run stops outside too, the start runs again with the elastic slack priced ten times
 higher (``_repriced``). If no point of any start passes the checker, each start's least
 violating end is brought inside by :mod:`.restoration` and run once more from there
-(``_restored``): a fallback, so every answer that certifies without it is unchanged.
+(``_restored``). If still none passes, ``FALLBACK_RANDOM_STARTS`` more random starts
+run, with restarts (``_attempt``). Both are fallbacks, so every answer that certifies
+without them is unchanged.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -49,6 +51,8 @@ class PeakSQPResult:
         price (:func:`_repriced`)
     restored : dict of start index -> LocalRun, the runs from the restored points when no
         other point certified (:func:`_restored`)
+    fallback_starts : int, the random starts added because no point of the others
+        certified (:data:`FALLBACK_RANDOM_STARTS`, the last rows of ``start_s``; 0: none)
     """
 
     times_s: np.ndarray
@@ -61,6 +65,7 @@ class PeakSQPResult:
     restarts: dict = field(default_factory=dict)
     repriced: dict = field(default_factory=dict)
     restored: dict = field(default_factory=dict)
+    fallback_starts: int = 0
 
     @property
     def all_runs(self) -> list:
@@ -81,6 +86,19 @@ class PeakSQPResult:
         return sum(run.linearisations for run in self.all_runs)
 
 
+#: Uniform random starts run when no point of the default starts passes the checker,
+#: restored ones included (``_attempt``, with restarts only). On varied task 36622 (10
+#: segments, the joint range pulled in) every run of the four starts, and its restart,
+#: repriced and restored runs, stopped 3e-3 to 1.5e-2 outside the range: a local
+#: infeasibility of the SQP's merit. IPOPT from the same starts reaches the optimum, and
+#: so do the SQP's runs from 3 of these 8. A fallback: every answer that certifies
+#: without it is unchanged.
+FALLBACK_RANDOM_STARTS = 8
+#: Seed stream of those starts (``default_rng([seed, FALLBACK_STREAM])``), apart from
+#: the streams of :func:`~delta_ocp.solvers.starts.start_rows`.
+FALLBACK_STREAM = 3
+
+
 def solve_peak_sqp(
     problem: SegmentTimeProblem,
     *,
@@ -93,7 +111,10 @@ def solve_peak_sqp(
     max_iterations: int,
     tolerance: float,
 ) -> PeakSQPResult:
-    """Run the local SQP from every start; return the cheapest point the checker passes."""
+    """Run the local SQP from every start; return the cheapest point the checker passes.
+
+    If none passes, :data:`FALLBACK_RANDOM_STARTS` more random starts run too.
+    """
     wall_start = time.perf_counter()
     rows = start_rows(
         problem,
@@ -106,9 +127,76 @@ def solve_peak_sqp(
         tolerance=tolerance,
     )
     model = PeakModel(problem)
+    limits = {"tolerance": tolerance, "max_iterations": max_iterations}
+    attempt = _attempt(model, rows, first_owner=0, **limits)
+    fallback = 0
+    if not attempt.certified:
+        more = _fallback_starts(problem, seed)
+        second = _attempt(model, more, first_owner=len(rows), fallback=True, **limits)
+        attempt, rows, fallback = attempt.merged(second), np.concatenate([rows, more]), len(more)
+    totals = np.full(len(attempt.runs), np.nan)
+    for end in attempt.ends:
+        if end.certified:
+            totals[end.owner] = np.fmin(totals[end.owner], end.answer_s.sum())
+    if attempt.certified:
+        best = min(attempt.certified, key=lambda t: float(t.sum()))
+    else:
+        best = min(attempt.ends, key=lambda end: end.violation).times_s
+    return PeakSQPResult(
+        times_s=best,
+        certified=bool(attempt.certified),
+        violation=_violation(problem, best),
+        start_s=rows,
+        runs=attempt.runs,
+        outcome_total_s=totals,
+        wall_time_s=time.perf_counter() - wall_start,
+        restarts=attempt.restarts,
+        repriced=attempt.repriced,
+        restored=attempt.restored,
+        fallback_starts=fallback,
+    )
+
+
+@dataclass
+class _Attempt:
+    """The runs from some starts (owners ``first_owner`` on) and their judged ends."""
+
+    runs: list
+    restarts: dict
+    repriced: dict
+    restored: dict
+    ends: list
+    certified: list  # the certified points: ends (scaled if outside) and starts
+
+    def merged(self, later: _Attempt) -> _Attempt:
+        return _Attempt(
+            [*self.runs, *later.runs],
+            self.restarts | later.restarts,
+            self.repriced | later.repriced,
+            self.restored | later.restored,
+            [*self.ends, *later.ends],
+            [*self.certified, *later.certified],
+        )
+
+
+def _attempt(
+    model: PeakModel, rows, *, first_owner: int, tolerance, max_iterations, fallback=False
+) -> _Attempt:
+    """Run every start, restart the runs stopped outside (``_restarts``); unless
+    ``fallback``, also reprice the restarts stopped outside and restore if nothing
+    certifies (``_repriced``, ``_restored``). Judge every end.
+
+    The fallback's starts skip the last two: on the tasks where nothing certifies, most
+    of them infeasible, those cost the most (varied task 30028: 1.1 s against 0.4 s).
+    """
+    problem = model.problem
     runs = run_lockstep(model, rows, tolerance=tolerance, max_iterations=max_iterations)
     restarts = _restarts(model, runs, tolerance=tolerance, max_iterations=max_iterations)
-    repriced = _repriced(model, rows, restarts, tolerance=tolerance, max_iterations=max_iterations)
+    repriced = {}
+    if not fallback:
+        repriced = _repriced(
+            model, rows, restarts, tolerance=tolerance, max_iterations=max_iterations
+        )
     owned = [*enumerate(runs), *restarts.items(), *repriced.items()]  # (start index, run)
     ends = _judged_ends(problem, owned, tolerance)
     clipped = np.clip(rows, *problem.time_bounds_s)
@@ -116,30 +204,23 @@ def solve_peak_sqp(
     passed = start_violation <= tolerance
     passed_starts = [times for times, ok in zip(clipped, passed, strict=True) if ok]
     restored = {}
-    if not passed_starts and not any(end.certified for end in ends):
+    if not fallback and not passed_starts and not any(end.certified for end in ends):
         restored = _restored(model, owned, tolerance=tolerance, max_iterations=max_iterations)
         ends += _judged_ends(problem, list(restored.items()), tolerance)
-    totals = np.full(len(runs), np.nan)
-    for end in ends:
-        if end.certified:
-            totals[end.owner] = np.fmin(totals[end.owner], end.answer_s.sum())
     certified = [end.answer_s for end in ends if end.certified] + passed_starts
-    if certified:
-        best = min(certified, key=lambda t: float(t.sum()))
-    else:
-        best = min(ends, key=lambda end: end.violation).times_s
-    return PeakSQPResult(
-        times_s=best,
-        certified=bool(certified),
-        violation=_violation(problem, best),
-        start_s=rows,
-        runs=runs,
-        outcome_total_s=totals,
-        wall_time_s=time.perf_counter() - wall_start,
-        restarts=restarts,
-        repriced=repriced,
-        restored=restored,
-    )
+    if first_owner:  # number the starts after the earlier attempt's
+        restarts, repriced, restored = (
+            {first_owner + i: run for i, run in d.items()} for d in (restarts, repriced, restored)
+        )
+        ends = [replace(end, owner=first_owner + end.owner) for end in ends]
+    return _Attempt(runs, restarts, repriced, restored, ends, certified)
+
+
+def _fallback_starts(problem: SegmentTimeProblem, seed: int | None) -> np.ndarray:
+    """:data:`FALLBACK_RANDOM_STARTS` uniform draws in the box, on their own seed stream."""
+    rng = np.random.default_rng(None if seed is None else [seed, FALLBACK_STREAM])
+    lower, upper = problem.time_bounds_s
+    return rng.uniform(lower, upper, size=(FALLBACK_RANDOM_STARTS, problem.n_segments))
 
 
 def _restarts(model: PeakModel, runs: list, *, tolerance: float, max_iterations: int) -> dict:
