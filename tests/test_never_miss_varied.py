@@ -46,10 +46,11 @@ generation hangs on the CPU's rounding), to judge the blocks again on a new CPU;
 ``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
 ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
-**In 6,000 tasks IPOPT missed 3 and the SQP 6, never both on one task** (each block as
+**In 7,000 tasks IPOPT missed 3 and the SQP 6, never both on one task** (each block as
 the CPU that judged it builds it; the CPU-tied tasks of the first four judged again on
 the sixth block's CPU add one SQP miss; on the fifteenth pass's CPU that task is
-missed by both, and block 36000, in part, adds one SQP miss). History of the runs:
+missed by both). The seventh block, 36000, had one SQP miss, since fixed: in 7,000
+tasks IPOPT 3, the SQP 6. History of the runs:
 
 - First run (the loose solves then the SQP's, so a few tasks differ): 10 misses, the
   SQP 8 and IPOPT 4. 32 of its tasks had a key point on the joint range's end (within
@@ -198,9 +199,13 @@ missed by both, and block 36000, in part, adds one SQP miss). History of the run
   continued by a scratch loop over ``_miss`` on 0696974: 309 tasks (36497-36808), one
   SQP miss, 36622 (every run stopped outside the joint range; IPOPT reaches the
   reference), fixed by a second fallback of eight random starts (``FALLBACK_RUNS``).
-  The known misses judged again on this CPU: three outcomes move (``NOT_MISSED_ON``,
-  ``MISSED_ONLY_ON``, ``CERTIFIED_UNRESTORED_ON``), one of them 33580 as its tie rule
-  builds it, which both solvers miss here (IPOPT fails from every start).
+  Then the other 194 on 20bc9fc, no miss: **block 36000 judged whole, IPOPT 0 misses,
+  the SQP 1, now fixed** (binding in the last 194: range 55, velocity 136,
+  acceleration 52, jerk 28, lower bound 76, upper bound 57). So in 7,000 tasks IPOPT
+  missed 3 and the SQP 6. The known misses judged again on this CPU: three outcomes
+  move (``NOT_MISSED_ON``, ``MISSED_ONLY_ON``, ``CERTIFIED_UNRESTORED_ON``), one of
+  them 33580 as its tie rule builds it, which both solvers miss here (IPOPT fails from
+  every start).
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
