@@ -37,6 +37,7 @@ from .options import OptionsError, check_bool, check_int
 
 __all__ = [
     "DEFAULT_SCALED_SAMPLES",
+    "FALLBACK_STREAM",
     "RATE_STREAM",
     "SAMPLE_STREAM",
     "START_INTEGER_RANGES",
@@ -51,9 +52,11 @@ __all__ = [
 #: Random shapes per solve: one batched exact evaluation (about a millisecond at 4 segments).
 DEFAULT_SCALED_SAMPLES = 256
 
-#: Seed streams of the random and the rate shapes, apart from the random starts'.
+#: Seed streams of the random and the rate shapes, apart from the random starts', and of
+#: the SQP's fallback starts (``peak_sqp/solve.py``): one registry, so no two collide.
 SAMPLE_STREAM = 1
 RATE_STREAM = 2
+FALLBACK_STREAM = 3
 
 #: Caps on the start policy's integer options (the ipopt and sqp options share them), so
 #: that a typo cannot ask for millions of starts.

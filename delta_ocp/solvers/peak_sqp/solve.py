@@ -24,7 +24,7 @@ import numpy as np
 
 from ...check.scaling import certify_by_scaling
 from ...problem import SegmentTimeProblem
-from ..starts import start_rows
+from ..starts import FALLBACK_STREAM, start_rows
 from .local import REPRICED_ELASTIC_PRICE, run_lockstep
 from .reduction import PeakModel
 from .restoration import restore
@@ -94,9 +94,6 @@ class PeakSQPResult:
 #: so do the SQP's runs from 3 of these 8. A fallback: every answer that certifies
 #: without it is unchanged.
 FALLBACK_RANDOM_STARTS = 8
-#: Seed stream of those starts (``default_rng([seed, FALLBACK_STREAM])``), apart from
-#: the streams of :func:`~delta_ocp.solvers.starts.start_rows`.
-FALLBACK_STREAM = 3
 
 
 def solve_peak_sqp(
@@ -217,7 +214,8 @@ def _attempt(
 
 
 def _fallback_starts(problem: SegmentTimeProblem, seed: int | None) -> np.ndarray:
-    """:data:`FALLBACK_RANDOM_STARTS` uniform draws in the box, on their own seed stream."""
+    """:data:`FALLBACK_RANDOM_STARTS` uniform draws in the box, on their own seed stream
+    (``default_rng([seed, FALLBACK_STREAM])``, apart from those of ``start_rows``)."""
     rng = np.random.default_rng(None if seed is None else [seed, FALLBACK_STREAM])
     lower, upper = problem.time_bounds_s
     return rng.uniform(lower, upper, size=(FALLBACK_RANDOM_STARTS, problem.n_segments))
