@@ -73,14 +73,20 @@ def _draw_problem(rng, degrees, bounds):
 
 #: The loose solve of the tasks of the 4-segment runs: the single upper-bound start of the
 #: first-order exchange, as when those runs were first made (so the tasks stay the same).
-FIRST_ORDER_UPPER_START = {**LEGACY_STARTS, "n_random_starts": 0, "slot_correction": False}
+#: No loose solve adds the fallback starts (issue 12, sixteenth pass), for the same reason.
+FIRST_ORDER_UPPER_START = {
+    **LEGACY_STARTS,
+    "n_random_starts": 0,
+    "slot_correction": False,
+    "n_fallback_starts": 0,
+}
 
 
 #: The loose solve of the long tasks: the scaled random-shape start alone (the default of
 #: commit cfea8e3, with which the first 1,000-task run was made), so the tasks do not move
 #: with the default start policy. Since the scaled start is re-scaled after clipping
 #: (issue 12), a task whose loose solve lands elsewhere can differ from that run's.
-SCALED_START_ONLY = {"n_random_starts": 0, "include_upper_start": False}
+SCALED_START_ONLY = {"n_random_starts": 0, "include_upper_start": False, "n_fallback_starts": 0}
 
 
 def long_degrees(seed: int) -> tuple[int, ...]:

@@ -206,6 +206,11 @@ tasks IPOPT 3, the SQP 6. History of the runs:
   move (``NOT_MISSED_ON``, ``MISSED_ONLY_ON``, ``CERTIFIED_UNRESTORED_ON``), one of
   them 33580 as its tie rule builds it, which both solvers miss here (IPOPT fails from
   every start).
+- Sixteenth pass (ZEN5): IPOPT adds the eight fallback starts when no run it solved
+  certifies and the relaxation was not reported infeasible from every start; 33580
+  then reaches the reference (``IPOPT_FALLBACK_RUNS``), so no task of the tables is
+  missed by both solvers on either CPU. The fallback only adds candidates, so no
+  answer judged before gets worse.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
@@ -712,10 +717,9 @@ ZEN5 = "AuthenticAMD 26 2"
 #: Known misses that are not misses on some CPUs: on ZEN5 IPOPT reaches 34629's better
 #: optimum.
 NOT_MISSED_ON = {(34_629, "ipopt"): {ZEN5}}
-#: Misses on some CPUs only. 33580 as its tie rule builds it: on ZEN5 IPOPT fails from
-#: all five starts (restoration failed, or a locally infeasible relaxation) and answers
-#: its certified scaled start, 171 % above (on the block's CPU it reaches the reference).
-MISSED_ONLY_ON = {(33_580, "ipopt"): {ZEN5}}
+#: Misses on some CPUs only (none now: IPOPT's 33580 on ZEN5, the one there was, is
+#: solved from the fallback starts, ``IPOPT_FALLBACK_RUNS``).
+MISSED_ONLY_ON: dict[tuple[int, str], set[str]] = {}
 
 
 def _missed_here(key: tuple[int, str]) -> bool:
@@ -735,7 +739,6 @@ def _missed_here(key: tuple[int, str]) -> bool:
 #: with both brought within 1e-12 of the limits, 8.1e-7 above it there (IPOPT passes).
 CPU_TIED_MISSES = {
     (33_580, "sqp"): "5.4e-4 above, 8.1e-7 at the floor (a key point on the range's end)",
-    (33_580, "ipopt"): "on ZEN5 only: no start solves, the scaled start answers (171 % above)",
 }
 
 
@@ -787,7 +790,8 @@ KNOWN_MISS_TASKS = sorted(
 
 def _both_known(seed: int, tie_of_range: float):
     """A task of the known misses; a strict expected failure where both solvers miss it
-    on this CPU (33580 as its tie rule builds it, on ZEN5)."""
+    on this CPU (none now; 33580 as its tie rule builds it was one on ZEN5 until IPOPT's
+    fallback starts)."""
     table = CPU_TIED_MISSES if tie_of_range else KNOWN_MISSES
     both = all(
         (seed, solver) in table and _missed_here((seed, solver)) for solver in ("sqp", "ipopt")
@@ -951,6 +955,24 @@ def test_a_task_that_no_default_start_certifies_is_solved_from_the_fallback(seed
     if CPU == ZEN5:  # where it was found (see test_the_fallback_starts_reach_ipopts_optimum)
         assert judged.results["sqp"].info["fallback_starts"] > 0
     assert _solver_miss(seed, "sqp") is None
+
+
+#: 33580 as its tie rule builds it, on ZEN5 (fifteenth pass): every default IPOPT start
+#: failed (restoration failed, a locally infeasible relaxation, the iteration cap on a
+#: point 5.6 times the optimum), so IPOPT answered its certified scaled start, 171 % above the
+#: reference, and both solvers missed. Since the sixteenth pass IPOPT adds the fallback
+#: starts when no run it solved certifies (``segment_nlp/solve.py``); 2 of the 8 reach
+#: the reference. On the block's CPU a default start solves, so they do not run there.
+IPOPT_FALLBACK_RUNS = ((33_580, TIE_OF_RANGE),)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("seed", "tie_of_range"), IPOPT_FALLBACK_RUNS)
+def test_a_task_where_no_ipopt_run_solves_is_solved_from_the_fallback(seed, tie_of_range):
+    judged = _judged(seed, tie_of_range)
+    if CPU == ZEN5:  # where it was found
+        assert judged.results["ipopt"].info["fallback_starts"] > 0
+    assert _solver_miss(seed, "ipopt", tie_of_range) is None
 
 
 def test_the_fallback_starts_reach_ipopts_optimum():

@@ -399,6 +399,82 @@ def test_caller_start_and_seed_reproducible():
     assert one.nit > 0 and one.nfev > 0
 
 
+#: The default starts' outcomes on varied task 33580 on a Zen 5 CPU, where the answer
+#: was a certified start point 171 % above the optimum: restoration failures and one run
+#: stopped at the iteration cap on a certified but slow point.
+FAILED_AS_ON_33580 = ("Restoration_Failed",) * 4 + ("Maximum_Iterations_Exceeded",)
+
+
+def _failing_first_runs(monkeypatch, problem, statuses) -> list:
+    """Make IPOPT's first runs end as ``statuses`` say (Restoration_Failed: nothing
+    certified; Maximum_Iterations_Exceeded: certified on the upper bounds, a slow point
+    the checker passes); later runs are real. Returns the list of the starts run."""
+    from dataclasses import replace
+
+    import delta_ocp.solvers.segment_nlp.solve as nlp_solve
+
+    upper = problem.upper_bounds_s
+    upper_violation = float(problem.evaluate(upper[None]).check.max_violation[0])
+    assert upper_violation <= CERTIFIED  # a slow motion: truly certified
+    real, started = nlp_solve._run_start, []
+
+    def run_start(problem, nlps, start_s, options):
+        started.append(np.array(start_s, dtype=float))
+        outcome = real(problem, nlps, start_s, options)
+        if len(started) > len(statuses):
+            return outcome
+        status = statuses[len(started) - 1]
+        certified = status == "Maximum_Iterations_Exceeded"
+        best = nlp_solve.Candidate(upper, True, 1.0, upper_violation)
+        if not certified:
+            best = replace(outcome.best, certified=False, violation=1.0)
+        return replace(outcome, best=best, return_status=status)
+
+    monkeypatch.setattr(nlp_solve, "_run_start", run_start)
+    return started
+
+
+def test_the_fallback_starts_run_when_no_solved_run_certifies(monkeypatch):
+    problem = paper_problem(time_bounds_s=(0.01, 0.1))
+    default = solve_ipopt(problem, seed=3)
+    assert default.info["fallback_starts"] == 0  # every start solves here
+    started = _failing_first_runs(monkeypatch, problem, FAILED_AS_ON_33580)
+    without = solve_ipopt(problem, seed=3, n_fallback_starts=0)
+    assert without.success and len(started) == 5  # scaled, upper, 3 random
+    assert without.info["return_status"] in {"start_point", "Maximum_Iterations_Exceeded"}
+    assert without.fun > default.fun * (1.0 + RELATIVE)
+    assert without.info["fallback_starts"] == 0
+    started.clear()
+    result = solve_ipopt(problem, seed=3)
+    _assert_certified(problem, result)
+    assert result.info["fallback_starts"] == 8 and len(started) == 13
+    assert "8 random starts added" in result.message
+    # Uniform in the box from their own stream (drawn here independently), run after the
+    # five default starts, which keep their rows.
+    expected = np.random.default_rng([3, 3]).uniform(0.01, 0.1, size=(8, 4))
+    np.testing.assert_array_equal(np.array(started[5:]), expected)
+    np.testing.assert_array_equal(result.history["start_s"][5:], expected)
+    np.testing.assert_array_equal(result.history["start_s"][:5], default.history["start_s"])
+    # The fallback reaches the default's optimum, which the first runs did not.
+    assert result.fun == pytest.approx(default.fun, rel=1e-9)
+    assert result.info["return_status"] in {"Solve_Succeeded", "Solved_To_Acceptable_Level"}
+
+
+def test_the_fallback_starts_wait_while_one_solved_run_certifies(monkeypatch):
+    problem = paper_problem(time_bounds_s=(0.01, 0.1))
+    started = _failing_first_runs(monkeypatch, problem, FAILED_AS_ON_33580[:4])
+    result = solve_ipopt(problem, seed=3)  # the last random start solves
+    assert result.info["fallback_starts"] == 0 and len(started) == 5
+    _assert_certified(problem, result)
+
+
+def test_no_fallback_starts_where_every_start_reports_the_relaxation_infeasible():
+    problem = paper_problem(time_bounds_s=(0.01, 0.03))  # every point violates the limits
+    result = solve_ipopt(problem, seed=3)
+    assert result.status is SolverStatus.INFEASIBLE
+    assert result.info["fallback_starts"] == 0
+
+
 def test_bad_starts_shape_raises():
     with pytest.raises(ValueError, match="starts"):
         solve_ipopt(paper_problem(), starts=np.ones(3))
@@ -422,6 +498,8 @@ def test_bad_starts_shape_raises():
         ("n_grid_intervals", 201),
         ("n_slot_layers", 101),
         ("n_random_starts", 1.0),
+        ("n_fallback_starts", -1),
+        ("n_fallback_starts", 10_001),
         ("include_upper_start", "no"),
         ("include_upper_start", 1),
         ("seed", -1),

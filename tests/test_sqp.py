@@ -312,7 +312,7 @@ def test_infeasible_box_ends_not_certified_at_its_least_violating_point():
 
 
 def test_the_fallback_starts_run_only_when_nothing_certifies():
-    from delta_ocp.solvers.peak_sqp.solve import FALLBACK_RANDOM_STARTS
+    from delta_ocp.solvers.starts import FALLBACK_RANDOM_STARTS
 
     certified = solve(paper_problem(time_bounds_s=(0.01, 0.1)), "sqp", seed=3)
     assert certified.success and certified.info["fallback_starts"] == 0

@@ -14,7 +14,12 @@ from ..problem import SegmentTimeProblem
 from ..result import RawSolution, SolverStatus
 from .options import check_bool, check_int
 from .registry import SolverSpec
-from .starts import DEFAULT_SCALED_SAMPLES, START_INTEGER_RANGES, validate_start_policy
+from .starts import (
+    DEFAULT_SCALED_SAMPLES,
+    FALLBACK_RANDOM_STARTS,
+    START_INTEGER_RANGES,
+    validate_start_policy,
+)
 
 __all__ = ["SPEC", "IPOPTOptions"]
 
@@ -46,6 +51,9 @@ class IPOPTOptions:
         default; the sweeps' cheap policy uses 256 without upper or random starts)
     n_random_starts : int, starts drawn uniformly in the box from the run's seed
     include_upper_start : bool, also start from every t_k at its upper bound
+    n_fallback_starts : int, uniform random starts added when no run that IPOPT solved
+        is certified and the relaxation was not reported infeasible from every start
+        (:func:`.starts.fallback_start_rows`; 0: none)
     max_rounds : int, cap on exchange rounds (IPOPT solves) per start; the exchange
         otherwise refines until the certificate's tolerance is met
     n_grid_intervals : int, fixed grid s = i / n_grid_intervals per segment
@@ -60,6 +68,7 @@ class IPOPTOptions:
     n_rate_shapes: int = 0
     n_random_starts: int = 3
     include_upper_start: bool = True
+    n_fallback_starts: int = FALLBACK_RANDOM_STARTS
     max_rounds: int = 30
     n_grid_intervals: int = 7
     n_slot_layers: int = 30

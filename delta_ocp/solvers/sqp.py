@@ -18,7 +18,7 @@ from ..problem import SegmentTimeProblem
 from ..result import RawSolution
 from .options import check_int
 from .registry import SolverSpec
-from .starts import DEFAULT_SCALED_SAMPLES, validate_start_policy
+from .starts import DEFAULT_SCALED_SAMPLES, FALLBACK_RANDOM_STARTS, validate_start_policy
 
 __all__ = ["SPEC", "SQPOptions"]
 
@@ -38,6 +38,8 @@ class SQPOptions:
     n_rate_shapes : int, shapes from the knots' rises, scaled the same way (0: none)
     n_random_starts : int, starts uniform in the box from the run's seed
     include_upper_start : bool, also start from every t_k at its upper bound
+    n_fallback_starts : int, uniform random starts added when no point of the others
+        passes the checker (:func:`.starts.fallback_start_rows`; 0: none)
     max_iterations : int, SQP iterations per start
     """
 
@@ -46,6 +48,7 @@ class SQPOptions:
     n_rate_shapes: int = 0
     n_random_starts: int = 3
     include_upper_start: bool = True
+    n_fallback_starts: int = FALLBACK_RANDOM_STARTS
     max_iterations: int = 200
 
     def __post_init__(self) -> None:
@@ -67,6 +70,7 @@ def solve(problem: SegmentTimeProblem, options: SQPOptions, seed: int) -> RawSol
         n_rate_shapes=options.n_rate_shapes,
         include_upper_start=options.include_upper_start,
         n_random_starts=options.n_random_starts,
+        n_fallback_starts=options.n_fallback_starts,
         max_iterations=options.max_iterations,
         tolerance=FEASIBILITY_TOLERANCE,
     )

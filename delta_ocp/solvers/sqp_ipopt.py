@@ -20,7 +20,7 @@ from ..problem import SegmentTimeProblem
 from ..result import OptimizationResult, RawSolution, SolverStatus
 from .registry import SolverSpec
 from .registry import solve as certified_solve
-from .starts import DEFAULT_SCALED_SAMPLES, validate_start_policy
+from .starts import DEFAULT_SCALED_SAMPLES, FALLBACK_RANDOM_STARTS, validate_start_policy
 
 __all__ = ["SPEC", "SQPThenIPOPTOptions"]
 
@@ -36,6 +36,8 @@ class SQPThenIPOPTOptions:
     n_rate_shapes : int, shapes from the knots' rises, scaled the same way (0: none)
     n_random_starts : int, starts uniform in the box from the run's seed
     include_upper_start : bool, also start from every t_k at its upper bound
+    n_fallback_starts : int, uniform random starts each solver adds when its own starts
+        give no answer it trusts (0: none)
     """
 
     starts: tuple[tuple[float, ...], ...] | None = None
@@ -43,6 +45,7 @@ class SQPThenIPOPTOptions:
     n_rate_shapes: int = 0
     n_random_starts: int = 3
     include_upper_start: bool = True
+    n_fallback_starts: int = FALLBACK_RANDOM_STARTS
 
     def __post_init__(self) -> None:
         validate_start_policy(self)

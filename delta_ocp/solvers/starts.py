@@ -37,11 +37,13 @@ from .options import OptionsError, check_bool, check_int
 
 __all__ = [
     "DEFAULT_SCALED_SAMPLES",
+    "FALLBACK_RANDOM_STARTS",
     "FALLBACK_STREAM",
     "RATE_STREAM",
     "SAMPLE_STREAM",
     "START_INTEGER_RANGES",
     "check_start_vectors",
+    "fallback_start_rows",
     "rate_shape_starts",
     "rate_shapes",
     "scaled_sample_starts",
@@ -58,12 +60,17 @@ SAMPLE_STREAM = 1
 RATE_STREAM = 2
 FALLBACK_STREAM = 3
 
+#: Uniform random starts a solver adds when its default starts give no answer it trusts
+#: (the SQP: none certified; IPOPT: no run that IPOPT solved certified).
+FALLBACK_RANDOM_STARTS = 8
+
 #: Caps on the start policy's integer options (the ipopt and sqp options share them), so
 #: that a typo cannot ask for millions of starts.
 START_INTEGER_RANGES = {
     "n_random_starts": (0, 10_000),
     "n_scaled_samples": (0, 100_000),
     "n_rate_shapes": (0, 100_000),
+    "n_fallback_starts": (0, 10_000),
 }
 
 #: Extra scale-and-clip passes after the first (a clipped time changes the shape).
@@ -219,7 +226,8 @@ def validate_start_policy(options) -> None:
 
     The fields are those of :func:`start_rows`: ``starts``, ``n_scaled_samples``,
     ``n_rate_shapes``, ``include_upper_start`` and ``n_random_starts`` (the ipopt and
-    sqp options). Raises OptionsError naming the field, or when no start is left.
+    sqp options), and ``n_fallback_starts`` (:func:`fallback_start_rows`). Raises
+    OptionsError naming the field, or when no start is left.
     """
     set_ = object.__setattr__
     for name, (low, high) in START_INTEGER_RANGES.items():
@@ -236,3 +244,17 @@ def validate_start_policy(options) -> None:
             "no start: n_scaled_samples = 0, n_rate_shapes = 0, include_upper_start = "
             "false, n_random_starts = 0 and no starts"
         )
+
+
+def fallback_start_rows(
+    problem, seed: int | None, count: int = FALLBACK_RANDOM_STARTS
+) -> np.ndarray:
+    """``count`` uniform draws in the time box, (count, n), on their own seed stream
+    (``default_rng([seed, FALLBACK_STREAM])``, apart from those of :func:`start_rows`).
+
+    The SQP and IPOPT draw the same rows for a seed, so either fallback starts where the
+    other's would.
+    """
+    rng = np.random.default_rng(None if seed is None else [seed, FALLBACK_STREAM])
+    lower, upper = problem.time_bounds_s
+    return rng.uniform(lower, upper, size=(int(count), problem.n_segments))

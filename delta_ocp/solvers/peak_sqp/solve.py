@@ -24,7 +24,7 @@ import numpy as np
 
 from ...check.scaling import certify_by_scaling
 from ...problem import SegmentTimeProblem
-from ..starts import FALLBACK_STREAM, start_rows
+from ..starts import FALLBACK_RANDOM_STARTS, fallback_start_rows, start_rows
 from .local import REPRICED_ELASTIC_PRICE, run_lockstep
 from .reduction import PeakModel
 from .restoration import restore
@@ -52,7 +52,7 @@ class PeakSQPResult:
     restored : dict of start index -> LocalRun, the runs from the restored points when no
         other point certified (:func:`_restored`)
     fallback_starts : int, the random starts added because no point of the others
-        certified (:data:`FALLBACK_RANDOM_STARTS`, the last rows of ``start_s``; 0: none)
+        certified (:data:`..starts.FALLBACK_RANDOM_STARTS`, the last rows of ``start_s``; 0: none)
     """
 
     times_s: np.ndarray
@@ -86,16 +86,6 @@ class PeakSQPResult:
         return sum(run.linearisations for run in self.all_runs)
 
 
-#: Uniform random starts run when no point of the default starts passes the checker,
-#: restored ones included (``_attempt``, with restarts only). On varied task 36622 (10
-#: segments, the joint range pulled in) every run of the four starts, and its restart,
-#: repriced and restored runs, stopped 3e-3 to 1.5e-2 outside the range: a local
-#: infeasibility of the SQP's merit. IPOPT from the same starts reaches the optimum, and
-#: so do the SQP's runs from 3 of these 8. A fallback: every answer that certifies
-#: without it is unchanged.
-FALLBACK_RANDOM_STARTS = 8
-
-
 def solve_peak_sqp(
     problem: SegmentTimeProblem,
     *,
@@ -107,10 +97,11 @@ def solve_peak_sqp(
     n_random_starts: int,
     max_iterations: int,
     tolerance: float,
+    n_fallback_starts: int = FALLBACK_RANDOM_STARTS,
 ) -> PeakSQPResult:
     """Run the local SQP from every start; return the cheapest point the checker passes.
 
-    If none passes, :data:`FALLBACK_RANDOM_STARTS` more random starts run too.
+    If none passes, ``n_fallback_starts`` more random starts run too.
     """
     wall_start = time.perf_counter()
     rows = start_rows(
@@ -127,8 +118,15 @@ def solve_peak_sqp(
     limits = {"tolerance": tolerance, "max_iterations": max_iterations}
     attempt = _attempt(model, rows, first_owner=0, **limits)
     fallback = 0
-    if not attempt.certified:
-        more = _fallback_starts(problem, seed)
+    if not attempt.certified and n_fallback_starts > 0:
+        # No point of the default starts passes the checker, restored ones included: run
+        # the fallback starts (with restarts only). On varied task 36622 (10 segments,
+        # the joint range pulled in) every run of the four starts, and its restart,
+        # repriced and restored runs, stopped 3e-3 to 1.5e-2 outside the range: a local
+        # infeasibility of the SQP's merit. IPOPT from the same starts reaches the
+        # optimum, and so do the SQP's runs from 3 of the 8. Every answer that certifies
+        # without them is unchanged.
+        more = fallback_start_rows(problem, seed, n_fallback_starts)
         second = _attempt(model, more, first_owner=len(rows), fallback=True, **limits)
         attempt, rows, fallback = attempt.merged(second), np.concatenate([rows, more]), len(more)
     totals = np.full(len(attempt.runs), np.nan)
@@ -211,14 +209,6 @@ def _attempt(
         )
         ends = [replace(end, owner=first_owner + end.owner) for end in ends]
     return _Attempt(runs, restarts, repriced, restored, ends, certified)
-
-
-def _fallback_starts(problem: SegmentTimeProblem, seed: int | None) -> np.ndarray:
-    """:data:`FALLBACK_RANDOM_STARTS` uniform draws in the box, on their own seed stream
-    (``default_rng([seed, FALLBACK_STREAM])``, apart from those of ``start_rows``)."""
-    rng = np.random.default_rng(None if seed is None else [seed, FALLBACK_STREAM])
-    lower, upper = problem.time_bounds_s
-    return rng.uniform(lower, upper, size=(FALLBACK_RANDOM_STARTS, problem.n_segments))
 
 
 def _restarts(model: PeakModel, runs: list, *, tolerance: float, max_iterations: int) -> dict:

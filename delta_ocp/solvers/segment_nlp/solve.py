@@ -60,7 +60,7 @@ from ...problem import SegmentTimeProblem
 from ...result import OptimizationResult, SolverStatus
 from ...trajectory.spline_system import solve_coefficients, spline_structure
 from ..ipopt import INTEGER_RANGES
-from ..starts import DEFAULT_SCALED_SAMPLES, start_rows
+from ..starts import DEFAULT_SCALED_SAMPLES, FALLBACK_RANDOM_STARTS, fallback_start_rows, start_rows
 from .build import (
     DEFAULT_GRID_INTERVALS,
     DEFAULT_SLOT_LAYERS,
@@ -102,6 +102,7 @@ class IpoptOptions:
     include_upper_start: bool = True
     n_scaled_samples: int = DEFAULT_SCALED_SAMPLES
     n_rate_shapes: int = 0
+    n_fallback_starts: int = FALLBACK_RANDOM_STARTS
     max_rounds: int = DEFAULT_SLOT_LAYERS
     tolerance: float = FEASIBILITY_TOLERANCE
     n_grid_intervals: int = DEFAULT_GRID_INTERVALS
@@ -422,6 +423,21 @@ def _start_point_outcomes(problem, start_rows, tolerance) -> list[StartOutcome]:
     ]
 
 
+def _wants_fallback_starts(outcomes: list[StartOutcome], judges: list[StartOutcome]) -> bool:
+    """Whether to add the fallback starts: no run that IPOPT solved is certified, and the
+    relaxation was not reported infeasible from every judging start.
+
+    On varied task 33580 as its tie rule builds it (a key point on the joint range's end),
+    on a Zen 5 CPU, every default start failed (restoration failed, a locally infeasible
+    relaxation, the iteration cap), so the answer was a certified start point 171 % above
+    the optimum; 2 of the 8 fallback starts reach it. Only more candidates are added, so
+    no answer gets worse, and an answer with a solved certified run is unchanged.
+    """
+    if any(o.certified and o.return_status in _SOLVED_STATUSES for o in outcomes):
+        return False
+    return bool(judges) and not all(o.relaxation_infeasible for o in judges)
+
+
 def _run_all_starts(problem, nlps, start_rows, options):
     outcomes: list[StartOutcome] = []
     errors: list[str] = []
@@ -493,6 +509,7 @@ def solve_ipopt(
     include_upper_start: bool = IpoptOptions.include_upper_start,
     n_scaled_samples: int = IpoptOptions.n_scaled_samples,
     n_rate_shapes: int = IpoptOptions.n_rate_shapes,
+    n_fallback_starts: int = IpoptOptions.n_fallback_starts,
     max_rounds: int = IpoptOptions.max_rounds,
     tolerance: float = IpoptOptions.tolerance,
     n_grid_intervals: int = IpoptOptions.n_grid_intervals,
@@ -520,6 +537,10 @@ def solve_ipopt(
     n_rate_shapes : int, default 0
         Rate shapes (:func:`.starts.rate_shapes`, jitter from ``default_rng([seed, 2])``)
         scaled the same way; the cheapest certified one is the second start (0: none).
+    n_fallback_starts : int, default 8
+        Uniform random starts (``default_rng([seed, 3])``, :func:`..starts.fallback_start_rows`)
+        added when no run that IPOPT solved is certified and the relaxation was not
+        reported infeasible from every judging start; they only add candidates. 0: none.
     max_rounds : int, default 30
         Cap on exchange rounds (IPOPT solves) per start.
     tolerance : float, default FEASIBILITY_TOLERANCE (1e-9)
@@ -561,6 +582,7 @@ def solve_ipopt(
         include_upper_start=include_upper_start,
         n_scaled_samples=n_scaled_samples,
         n_rate_shapes=n_rate_shapes,
+        n_fallback_starts=n_fallback_starts,
         max_rounds=max_rounds,
         tolerance=tolerance,
         n_grid_intervals=n_grid_intervals,
@@ -582,8 +604,19 @@ def solve_ipopt(
         start_rows = np.concatenate([start_rows, rows], axis=0)
         outcomes, errors = outcomes + judges, errors + more_errors
         build_time_s += old_nlps.build_time_s
+    n_fallback = 0
+    if options.n_fallback_starts > 0 and _wants_fallback_starts(outcomes, judges):
+        rows = fallback_start_rows(problem, options.seed, options.n_fallback_starts)
+        built_before = nlps.build_time_s
+        more, more_errors = _run_all_starts(problem, nlps, rows, options)
+        start_rows = np.concatenate([start_rows, rows], axis=0)
+        outcomes, errors = outcomes + more, errors + more_errors
+        build_time_s += nlps.build_time_s - built_before
+        n_fallback = rows.shape[0]
     outcomes += _start_point_outcomes(problem, start_rows, options.tolerance)
     verdict = _verdict(outcomes, errors, int(start_rows.shape[0]), judges)
+    if n_fallback:
+        verdict = replace(verdict, message=f"{verdict.message}; {n_fallback} random starts added")
     info = {
         "return_status": verdict.best.return_status if verdict.best else "exception",
         "return_statuses": [o.return_status for o in outcomes],
@@ -595,6 +628,7 @@ def solve_ipopt(
         "built_now": build_time_s > 0.0,
         "nlp": "built" if build_time_s > 0.0 else "cached",
         "n_starts": int(start_rows.shape[0]),
+        "fallback_starts": n_fallback,
         "n_variables": problem.n_segments + nlps(1).n_equalities,
         "n_constraints": nlps.largest.n_constraints,
         "layer_capacities": sorted(nlps.built),
