@@ -130,6 +130,29 @@ def test_evaluate_equals_plain_polynomials(degrees, seed):
 
 
 @pytest.mark.parametrize("degrees", SEQUENCES, ids=seq_id)
+@pytest.mark.parametrize("seed", range(3))
+def test_sorted_times_evaluate_to_the_bits_of_the_same_times_in_any_order(degrees, seed):
+    # Times grouped by piece (sorted samples) are evaluated piece by piece; any other
+    # order takes the gathered form. Both must give the same numbers, bit for bit,
+    # breakpoints and a piece without samples included.
+    degrees = tuple(degrees)
+    knots, times = random_case(seed, degrees)
+    spline = fit_spline(knots, times, degrees)
+    breaks = np.concatenate([[0.0], np.cumsum(times)])
+    rng = np.random.default_rng(200 + seed)
+    skipped = rng.integers(len(degrees))
+    inside = [rng.uniform(breaks[k], breaks[k + 1], 40) for k in range(len(degrees))]
+    sorted_s = np.sort(np.concatenate([*inside[:skipped], *inside[skipped + 1 :], breaks]))
+    shuffled = rng.permutation(sorted_s)
+    order_back = np.argsort(shuffled, kind="stable")
+    for order in range(5):
+        by_piece = spline.evaluate(sorted_s, order)
+        gathered = spline.evaluate(shuffled, order)[order_back]
+        np.testing.assert_array_equal(by_piece, gathered)
+        assert by_piece.flags.c_contiguous
+
+
+@pytest.mark.parametrize("degrees", SEQUENCES, ids=seq_id)
 @pytest.mark.parametrize("seed", SEEDS)
 def test_spline_hits_knots_and_starts_and_ends_at_rest(degrees, seed):
     degrees = tuple(degrees)

@@ -129,11 +129,37 @@ class PiecewisePolynomial:
             )
         breaks = self.breakpoints_s
         piece = np.clip(np.searchsorted(breaks, t, side="right") - 1, 0, self.n_pieces - 1)
+        if t.size > self.n_pieces and np.all(piece[1:] >= piece[:-1]):
+            return self._evaluate_by_piece(t, piece, order)
         durations = self.durations_s[piece]
         s = np.clip((t - breaks[piece]) / durations, 0.0, 1.0)
         coeffs = np.swapaxes(self.coefficients, -1, -2)[piece]  # (M, J, D+1)
         values = horner(derivative(coeffs, order) if order else coeffs, s[:, None, None])[..., 0]
         return values / durations[:, None] ** order
+
+    def _evaluate_by_piece(self, t: np.ndarray, piece: np.ndarray, order: int) -> np.ndarray:
+        """:meth:`evaluate` for times grouped by piece (e.g. sorted samples): each piece's
+        polynomial on its slice, without gathering a copy of it per time.
+
+        The same operations on the same numbers as the gathered form, so the same bits.
+        """
+        coefficients = np.swapaxes(self.coefficients, -1, -2)  # (P, J, D+1)
+        if order:
+            coefficients = derivative(coefficients, order)
+        scale = self.durations_s**order
+        bounds = np.searchsorted(piece, np.arange(self.n_pieces + 1))
+        values = np.empty((self.n_joints, t.size))  # joints first: contiguous rows
+        for k in range(self.n_pieces):
+            rows = slice(bounds[k], bounds[k + 1])
+            if rows.start == rows.stop:
+                continue
+            s = np.clip((t[rows] - self.breakpoints_s[k]) / self.durations_s[k], 0.0, 1.0)
+            local = coefficients[k]  # (J, D+1)
+            value = local[:, -1:] * np.ones_like(s)
+            for m in range(local.shape[1] - 2, -1, -1):
+                value = value * s + local[:, m : m + 1]
+            values[:, rows] = value / scale[k]
+        return np.ascontiguousarray(values.T)
 
     def position(self, times_s) -> np.ndarray:
         """Joint angles at ``times_s``, shape (M, J), rad."""
