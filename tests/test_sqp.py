@@ -279,7 +279,12 @@ def test_free_family_is_a_clear_solver_error(solver):
 
 @pytest.mark.parametrize(
     ("field", "value"),
-    [("max_iterations", 0), ("n_random_starts", -1), ("include_upper_start", "yes")],
+    [
+        ("max_iterations", 0),
+        ("n_random_starts", -1),
+        ("include_upper_start", "yes"),
+        ("n_fallback_starts", -1),
+    ],
 )
 def test_bad_options_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):
@@ -309,6 +314,15 @@ def test_infeasible_box_ends_not_certified_at_its_least_violating_point():
     # (the upper-bound start), here better (the shape matters, not only the speed).
     assert result.max_violation <= upper
     assert np.all(result.x <= 0.03 + 1e-15)
+
+
+def test_no_fallback_starts_when_asked_for_none():
+    infeasible = paper_problem(time_bounds_s=(0.01, 0.03))  # nothing certifies
+    result = solve(infeasible, "sqp", seed=3, options={"n_fallback_starts": 0})
+    assert result.status is dk.SolverStatus.NOT_CERTIFIED
+    assert result.info["fallback_starts"] == 0
+    default = solve(infeasible, "sqp", seed=3).history["start_s"]
+    np.testing.assert_array_equal(result.history["start_s"], default[: result.info["n_starts"]])
 
 
 def test_the_fallback_starts_run_only_when_nothing_certifies():
