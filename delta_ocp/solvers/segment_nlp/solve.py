@@ -31,7 +31,10 @@ IPOPT's path from it explores where a start on the limit surface does not.
 rises over the rate limits) as a second near start: the cheap policy of the sweeps,
 with ``n_random_starts=0`` and ``include_upper_start=False``. When no start certifies,
 the old path (``LEGACY_STARTS``: upper bounds + 3 random starts, first-order exchange)
-runs too, and its starts alone make the verdict.
+runs too, and its starts alone make the verdict. When then no run that IPOPT solved is
+certified and the relaxation was not reported infeasible from every start, the
+``n_fallback_starts`` uniform random starts of :func:`..starts.fallback_start_rows` run
+as well (the SQP's fallback rows for the seed): they only add candidates.
 
 INFEASIBLE is reported only when IPOPT reports the NLP itself infeasible, from a
 cold start, on every start of the (old path's) multi-start: the NLP constrains finitely many
