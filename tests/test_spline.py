@@ -135,11 +135,8 @@ def test_sorted_times_evaluate_to_the_bits_of_the_same_times_in_any_order(degree
     # Times grouped by piece (sorted samples) are evaluated piece by piece; any other
     # order takes the gathered form. Both must give the same numbers, bit for bit,
     # breakpoints and a piece without samples included.
-    degrees = tuple(degrees)
-    knots, times = random_case(seed, degrees)
-    spline = fit_spline(knots, times, degrees)
-    breaks = np.concatenate([[0.0], np.cumsum(times)])
-    rng = np.random.default_rng(200 + seed)
+    spline = fit_spline(*random_case(seed, tuple(degrees)), tuple(degrees))
+    breaks, rng = spline.breakpoints_s, np.random.default_rng(200 + seed)
     skipped = rng.integers(len(degrees))
     inside = [rng.uniform(breaks[k], breaks[k + 1], 40) for k in range(len(degrees))]
     sorted_s = np.sort(np.concatenate([*inside[:skipped], *inside[skipped + 1 :], breaks]))
