@@ -6,7 +6,9 @@ condition number, the SVD only near the threshold) against the same Jacobian wit
 Cartesian metrics (a 0.26 s paper motion at 10 kHz); the effector velocity
 ``cartesian_velocity`` (the adjugate, one right-hand side) against ``jacobian @ q'``
 (LAPACK, three right-hand sides) on the same samples; and ``cartesian_metrics`` itself,
-which every run row pays.
+which every run row pays, with two of its parts beside their earlier forms (the samples
+evaluated piece by piece against the gathered form; the gate distance per edge against
+(N, E, 3) temporaries).
 
 Run: ``python benchmarks/bench_kinematics.py``. Target: numeric IK
 >= 2 million points/s at N = 10^6.
@@ -22,7 +24,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _timing import machine, timeit
 
-from delta_ocp.analysis.cartesian import cartesian_metrics, sample_times_s
+from delta_ocp.analysis.cartesian import (
+    cartesian_metrics,
+    distance_to_polyline_mm,
+    sample_times_s,
+)
 from delta_ocp.problem import paper_problem
 from delta_ocp.robot import kinematics
 from delta_ocp.robot.kinematics import (
@@ -134,6 +140,59 @@ def jacobian_figures() -> None:
         f"largest difference {gap:.1e} mm/s (peak {np.max(np.abs(product)):.0f})"
     )
     print(f"cartesian_metrics of one run: {metrics[0] * 1e3:.2f} ms (min {metrics[1] * 1e3:.2f})")
+    metric_parts(trajectory, problem, points)
+
+
+def polyline_distance_by_einsum(points, vertices) -> np.ndarray:
+    """The gate distance as it was before the sixteenth pass: (N, E, 3) temporaries."""
+    starts, edges = vertices[:-1], np.diff(vertices, axis=0)
+    lengths_sq = np.einsum("ej,ej->e", edges, edges)
+    offsets = points[:, None, :] - starts[None]
+    along = np.einsum("nej,ej->ne", offsets, edges) / np.where(lengths_sq > 0, lengths_sq, 1.0)
+    nearest = starts[None] + np.clip(along, 0.0, 1.0)[..., None] * edges[None]
+    return np.min(np.linalg.norm(points[:, None, :] - nearest, axis=-1), axis=1)
+
+
+def metric_parts(trajectory, problem, points) -> None:
+    """Two parts of the metrics side by side with their earlier forms.
+
+    The samples evaluated piece by piece (sorted times) against the gathered form, which
+    the same times in reverse order take (the same work, the same bits); the gate distance
+    one edge at a time against the (N, E, 3) form.
+    """
+    times = sample_times_s(trajectory)
+    backwards = times[::-1]
+
+    def by_piece():
+        return trajectory.position(times), trajectory.velocity(times)
+
+    def gathered():
+        return trajectory.position(backwards), trajectory.velocity(backwards)
+
+    same = all(np.array_equal(a, b[::-1]) for a, b in zip(by_piece(), gathered(), strict=True))
+    piece = timeit(by_piece, repeats=7, min_time_s=0.2)
+    gather = timeit(gathered, repeats=7, min_time_s=0.2)
+    print(
+        f"position and velocity of the samples: by piece {piece[0] * 1e3:.3f} ms "
+        f"(min {piece[1] * 1e3:.3f}), gathered {gather[0] * 1e3:.3f} ms (min "
+        f"{gather[1] * 1e3:.3f}): {gather[1] / piece[1]:.1f}x; identical: {same}"
+    )
+    vertices = np.asarray(problem.key_points_mm, dtype=float)
+    gap = np.max(
+        np.abs(
+            distance_to_polyline_mm(points, vertices)
+            - polyline_distance_by_einsum(points, vertices)
+        )
+    )
+    edge = timeit(lambda: distance_to_polyline_mm(points, vertices), repeats=7, min_time_s=0.2)
+    einsum = timeit(
+        lambda: polyline_distance_by_einsum(points, vertices), repeats=7, min_time_s=0.2
+    )
+    print(
+        f"gate distance of the samples: per edge {edge[0] * 1e3:.3f} ms (min "
+        f"{edge[1] * 1e3:.3f}), (N, E, 3) einsum {einsum[0] * 1e3:.3f} ms (min "
+        f"{einsum[1] * 1e3:.3f}): {einsum[1] / edge[1]:.1f}x; largest difference {gap:.1e} mm"
+    )
 
 
 if __name__ == "__main__":
