@@ -20,7 +20,8 @@ the PSO's answer, the upper bounds, 20 random starts and 4,096 scaled shapes).
 
 A miss is: the default's certified answer failing the independent check, the
 default more than 1e-7 relative above the reference, or the default not certifying
-a task the reference solves. The script prints the count, the tasks by outcome, the
+a task the reference solves. The script prints the count, the tasks by outcome, the tasks
+where the default added its fallback starts (no run certified: see ``n_fallback_starts``), the
 default's wall time by number of segments, and the worst gap.
 """
 
@@ -78,6 +79,7 @@ def one_task(seed: int, solver: str = "ipopt") -> dict:
         "gap": gap,
         "reference_solved": bool(np.isfinite(reference)),
         "miss": bool(miss),
+        "fallback_starts": int(result.info.get("fallback_starts", 0)),
     }
 
 
@@ -102,6 +104,11 @@ def main() -> None:
         f"{len(misses)} misses; reference solved {len(solved)}, default certified "
         f"{sum(r['status'] == 'success' for r in rows)}, default infeasible "
         f"{sum(r['status'] == 'infeasible' for r in rows)}"
+    )
+    fallback = [r for r in rows if r["fallback_starts"]]
+    print(
+        f"fallback starts added on {len(fallback)} tasks"
+        + "".join(f"; task {r['seed']} ({r['status']}, {r['wall_s']:.2f} s)" for r in fallback)
     )
     for r in misses:
         where = f"task {r['seed']} ({r['segments']} segments)"
