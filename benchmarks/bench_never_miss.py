@@ -21,7 +21,7 @@ the PSO's answer, the upper bounds, 20 random starts and 4,096 scaled shapes).
 A miss is: the default's certified answer failing the independent check, the
 default more than 1e-7 relative above the reference, or the default not certifying
 a task the reference solves. The script prints the count, the tasks by outcome, the tasks
-where the default added its fallback starts (no run certified: see ``n_fallback_starts``), the
+where the default added its fallback starts (``n_fallback_starts``), the
 default's wall time by number of segments, and the worst gap.
 """
 
