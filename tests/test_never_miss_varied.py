@@ -206,11 +206,10 @@ tasks IPOPT 3, the SQP 6. History of the runs:
   move (``NOT_MISSED_ON``, ``MISSED_ONLY_ON``, ``CERTIFIED_UNRESTORED_ON``), one of
   them 33580 as its tie rule builds it, which both solvers miss here (IPOPT fails from
   every start).
-- Sixteenth pass (ZEN5): IPOPT adds the eight fallback starts when no run it solved
-  certifies and the relaxation was not reported infeasible from every start; 33580
-  then reaches the reference (``IPOPT_FALLBACK_RUNS``), so no task of the tables is
-  missed by both solvers on either CPU. The fallback only adds candidates, so no
-  answer judged before gets worse.
+- Sixteenth pass (ZEN5): IPOPT adds the eight fallback starts when a point is
+  certified but none by a run it solved; 33580 then reaches the reference
+  (``IPOPT_FALLBACK_RUNS``), so no task of the tables is missed by both solvers on
+  either CPU. The fallback only adds candidates, so no answer judged before gets worse.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
@@ -961,8 +960,9 @@ def test_a_task_that_no_default_start_certifies_is_solved_from_the_fallback(seed
 #: failed (restoration failed, a locally infeasible relaxation, the iteration cap on a
 #: point 5.6 times the optimum), so IPOPT answered its certified scaled start, 171 % above the
 #: reference, and both solvers missed. Since the sixteenth pass IPOPT adds the fallback
-#: starts when no run it solved certifies (``segment_nlp/solve.py``); 2 of the 8 reach
-#: the reference. On the block's CPU a default start solves, so they do not run there.
+#: starts when a point is certified but none by a run it solved (``segment_nlp/solve.py``);
+#: 2 of the 8 reach the reference. On the block's CPU a default start solves, so they do
+#: not run there.
 IPOPT_FALLBACK_RUNS = ((33_580, TIE_OF_RANGE),)
 
 

@@ -468,11 +468,26 @@ def test_the_fallback_starts_wait_while_one_solved_run_certifies(monkeypatch):
     _assert_certified(problem, result)
 
 
-def test_no_fallback_starts_where_every_start_reports_the_relaxation_infeasible():
+def test_the_fallback_starts_run_when_only_a_start_point_certifies(monkeypatch):
+    # Every IPOPT run fails, the old path's four too (nothing certified by a run), but the
+    # scaled start passes the checker: the task is feasible, so the fallback runs.
+    problem = paper_problem(time_bounds_s=(0.01, 0.1))
+    default = solve_ipopt(problem, seed=3)
+    started = _failing_first_runs(monkeypatch, problem, ("Restoration_Failed",) * 9)
+    result = solve_ipopt(problem, seed=3)
+    assert len(started) == 5 + 4 + 8 and result.info["fallback_starts"] == 8
+    _assert_certified(problem, result)
+    assert result.fun == pytest.approx(default.fun, rel=1e-9)
+
+
+def test_no_fallback_starts_where_nothing_certifies():
+    # An infeasible task: the old path runs (its four starts judge the verdict), as
+    # before; more starts could not certify anything.
     problem = paper_problem(time_bounds_s=(0.01, 0.03))  # every point violates the limits
     result = solve_ipopt(problem, seed=3)
     assert result.status is SolverStatus.INFEASIBLE
-    assert result.info["fallback_starts"] == 0
+    # No scaled shape certifies here, so: the upper bounds, 3 random, the old path's 4.
+    assert result.info["fallback_starts"] == 0 and result.info["n_starts"] == 4 + 4
 
 
 def test_bad_starts_shape_raises():

@@ -31,8 +31,8 @@ IPOPT's path from it explores where a start on the limit surface does not.
 rises over the rate limits) as a second near start: the cheap policy of the sweeps,
 with ``n_random_starts=0`` and ``include_upper_start=False``. When no start certifies,
 the old path (``LEGACY_STARTS``: upper bounds + 3 random starts, first-order exchange)
-runs too, and its starts alone make the verdict. When then no run that IPOPT solved is
-certified and the relaxation was not reported infeasible from every start, the
+runs too, and its starts alone make the verdict. When some point is certified but none
+by a run that IPOPT solved (IPOPT failed from every start on a feasible task), the
 ``n_fallback_starts`` uniform random starts of :func:`..starts.fallback_start_rows` run
 as well (the SQP's fallback rows for the seed): they only add candidates.
 
@@ -426,19 +426,21 @@ def _start_point_outcomes(problem, start_rows, tolerance) -> list[StartOutcome]:
     ]
 
 
-def _wants_fallback_starts(outcomes: list[StartOutcome], judges: list[StartOutcome]) -> bool:
-    """Whether to add the fallback starts: no run that IPOPT solved is certified, and the
-    relaxation was not reported infeasible from every judging start.
+def _wants_fallback_starts(candidates: list[StartOutcome]) -> bool:
+    """Whether to add the fallback starts: some point is certified (so the task is
+    feasible), but none by a run that IPOPT solved (IPOPT failed from every start).
 
     On varied task 33580 as its tie rule builds it (a key point on the joint range's end),
     on a Zen 5 CPU, every default start failed (restoration failed, a locally infeasible
     relaxation, the iteration cap), so the answer was a certified start point 171 % above
-    the optimum; 2 of the 8 fallback starts reach it. Only more candidates are added, so
-    no answer gets worse, and an answer with a solved certified run is unchanged.
+    the optimum; 2 of the 8 fallback starts reach it. Where nothing is certified the old
+    path has run already (the verdict's judges), as before: on the seeded random tasks
+    that no search solves, the fallback starts doubled the time and certified none.
+    Only candidates are added, so no answer gets worse, and an answer with a solved
+    certified run is unchanged.
     """
-    if any(o.certified and o.return_status in _SOLVED_STATUSES for o in outcomes):
-        return False
-    return bool(judges) and not all(o.relaxation_infeasible for o in judges)
+    certified = [o for o in candidates if o.certified]
+    return bool(certified) and not any(o.return_status in _SOLVED_STATUSES for o in certified)
 
 
 def _run_all_starts(problem, nlps, start_rows, options):
@@ -542,8 +544,8 @@ def solve_ipopt(
         scaled the same way; the cheapest certified one is the second start (0: none).
     n_fallback_starts : int, default 8
         Uniform random starts (``default_rng([seed, 3])``, :func:`..starts.fallback_start_rows`)
-        added when no run that IPOPT solved is certified and the relaxation was not
-        reported infeasible from every judging start; they only add candidates. 0: none.
+        added when a point is certified but none by a run that IPOPT solved (a start
+        point, or a run stopped by its iteration cap); they only add candidates. 0: none.
     max_rounds : int, default 30
         Cap on exchange rounds (IPOPT solves) per start.
     tolerance : float, default FEASIBILITY_TOLERANCE (1e-9)
@@ -607,16 +609,18 @@ def solve_ipopt(
         start_rows = np.concatenate([start_rows, rows], axis=0)
         outcomes, errors = outcomes + judges, errors + more_errors
         build_time_s += old_nlps.build_time_s
+    points = _start_point_outcomes(problem, start_rows, options.tolerance)
     n_fallback = 0
-    if options.n_fallback_starts > 0 and _wants_fallback_starts(outcomes, judges):
+    if options.n_fallback_starts > 0 and _wants_fallback_starts(outcomes + points):
         rows = fallback_start_rows(problem, options.seed, options.n_fallback_starts)
         built_before = nlps.build_time_s
         more, more_errors = _run_all_starts(problem, nlps, rows, options)
         start_rows = np.concatenate([start_rows, rows], axis=0)
         outcomes, errors = outcomes + more, errors + more_errors
+        points += _start_point_outcomes(problem, rows, options.tolerance)
         build_time_s += nlps.build_time_s - built_before
         n_fallback = rows.shape[0]
-    outcomes += _start_point_outcomes(problem, start_rows, options.tolerance)
+    outcomes += points
     verdict = _verdict(outcomes, errors, int(start_rows.shape[0]), judges)
     if n_fallback:
         verdict = replace(verdict, message=f"{verdict.message}; {n_fallback} random starts added")
