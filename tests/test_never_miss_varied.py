@@ -958,11 +958,11 @@ def test_a_task_that_no_default_start_certifies_is_solved_from_the_fallback(seed
 
 #: 33580 as its tie rule builds it, on ZEN5 (fifteenth pass): every default IPOPT start
 #: failed (restoration failed, a locally infeasible relaxation, the iteration cap on a
-#: point 5.6 times the optimum), so IPOPT answered its certified scaled start, 171 % above the
-#: reference, and both solvers missed. Since the sixteenth pass IPOPT adds the fallback
-#: starts when a point is certified but none by a run it solved (``segment_nlp/solve.py``);
-#: 2 of the 8 reach the reference. On the block's CPU a default start solves, so they do
-#: not run there.
+#: point 5.6 times the optimum), so IPOPT answered its certified scaled start, 171 %
+#: above the reference, and both solvers missed. Since the sixteenth pass IPOPT adds
+#: the fallback starts when a point is certified but none by a run it solved
+#: (``segment_nlp/solve.py``); 2 of the 8 reach the reference. On the block's CPU a
+#: default start solves, so they do not run there.
 IPOPT_FALLBACK_RUNS = ((33_580, TIE_OF_RANGE),)
 
 

@@ -443,6 +443,16 @@ def _wants_fallback_starts(candidates: list[StartOutcome]) -> bool:
     return bool(certified) and not any(o.return_status in _SOLVED_STATUSES for o in certified)
 
 
+def _run_fallback_starts(problem, nlps: _LayeredNLPs, options: IpoptOptions):
+    """Run the fallback starts on the default path's NLPs: (rows, outcomes, errors, the
+    rows' own certified start points, seconds spent building)."""
+    rows = fallback_start_rows(problem, options.seed, options.n_fallback_starts)
+    built_before = nlps.build_time_s
+    outcomes, errors = _run_all_starts(problem, nlps, rows, options)
+    points = _start_point_outcomes(problem, rows, options.tolerance)
+    return rows, outcomes, errors, points, nlps.build_time_s - built_before
+
+
 def _run_all_starts(problem, nlps, start_rows, options):
     outcomes: list[StartOutcome] = []
     errors: list[str] = []
@@ -612,13 +622,10 @@ def solve_ipopt(
     points = _start_point_outcomes(problem, start_rows, options.tolerance)
     n_fallback = 0
     if options.n_fallback_starts > 0 and _wants_fallback_starts(outcomes + points):
-        rows = fallback_start_rows(problem, options.seed, options.n_fallback_starts)
-        built_before = nlps.build_time_s
-        more, more_errors = _run_all_starts(problem, nlps, rows, options)
+        rows, more, more_errors, more_points, built_s = _run_fallback_starts(problem, nlps, options)
         start_rows = np.concatenate([start_rows, rows], axis=0)
-        outcomes, errors = outcomes + more, errors + more_errors
-        points += _start_point_outcomes(problem, rows, options.tolerance)
-        build_time_s += nlps.build_time_s - built_before
+        outcomes, errors, points = outcomes + more, errors + more_errors, points + more_points
+        build_time_s += built_s
         n_fallback = rows.shape[0]
     outcomes += points
     verdict = _verdict(outcomes, errors, int(start_rows.shape[0]), judges)
