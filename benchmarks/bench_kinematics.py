@@ -86,7 +86,7 @@ def main() -> None:
 def jacobian_with_svd(angles, geometry):
     """The Jacobian as before the screen: FK again, and np.linalg.cond of every point."""
     screened = kinematics._condition_numbers
-    kinematics._condition_numbers = np.linalg.cond
+    kinematics._condition_numbers = lambda matrices, _adjugate=None: np.linalg.cond(matrices)
     try:
         return jacobian(angles, geometry)
     finally:

@@ -239,10 +239,11 @@ def forward_kinematics(
 
 
 def _rod_system(angles_rad, geometry: DeltaGeometry, assembly: int, points_mm):
-    """Return (rods, J_theta) of the loop closures |p - C_i(theta_i)|^2 = L2^2.
+    """Return (rods, J_theta, (adjugate, det)) of the loop closures |p - C_i(theta_i)|^2 = L2^2.
 
     ``rods`` (N, arm, xyz) are p - C_i and ``J_theta`` (N, arm) the closures' partial
-    derivatives in theta_i: ``rods @ p_dot = -J_theta * theta_dot``. Raises
+    derivatives in theta_i: ``rods @ p_dot = -J_theta * theta_dot``; the rods' adjugate
+    and determinants (:func:`_adjugate`) serve the singularity screen and a solve. Raises
     :class:`SingularityError` where ``rods`` (parallel singularity) or ``J_theta``
     (serial singularity) is numerically singular.
     """
@@ -264,7 +265,8 @@ def _rod_system(angles_rad, geometry: DeltaGeometry, assembly: int, points_mm):
         axis=-1,
     )
     j_theta = -np.einsum("nak,nak->na", rods, d_centres)
-    cond_p = _condition_numbers(rods)
+    adjugate = _adjugate(rods)
+    cond_p = _condition_numbers(rods, adjugate)
     parallel = cond_p > SINGULAR_CONDITION_NUMBER
     # |J_theta_i| = L1 L2 |cos(angle between rod i and elbow i's velocity)|: compare with
     # L1 L2, not with the other arms, so that all three arms singular at once (e.g. all
@@ -282,7 +284,7 @@ def _rod_system(angles_rad, geometry: DeltaGeometry, assembly: int, points_mm):
         raise SingularityError(
             f"joint angles {np.degrees(angles[bad]).round(6).tolist()} deg are singular ({kind})"
         )
-    return rods, j_theta
+    return rods, j_theta, adjugate
 
 
 def jacobian(
@@ -300,7 +302,7 @@ def jacobian(
     ``points_mm`` (N, 3), if given, must be ``forward_kinematics(angles_rad, geometry,
     assembly=assembly)``: a caller that has the points saves computing them again.
     """
-    rods, j_theta = _rod_system(angles_rad, geometry, assembly, points_mm)
+    rods, j_theta, _ = _rod_system(angles_rad, geometry, assembly, points_mm)
     return -np.linalg.solve(rods, j_theta[:, :, None] * np.eye(3)[None])
 
 
@@ -320,9 +322,8 @@ def cartesian_velocity(
     :func:`_rod_system` has refused every matrix whose condition number exceeds
     :data:`SINGULAR_CONDITION_NUMBER`. ``points_mm`` as in :func:`jacobian`.
     """
-    rods, j_theta = _rod_system(angles_rad, geometry, assembly, points_mm)
+    _, j_theta, (adjugate, det) = _rod_system(angles_rad, geometry, assembly, points_mm)
     rhs = j_theta * np.atleast_2d(np.asarray(rates_rad_s, dtype=float))
-    adjugate, det = _adjugate(rods)
     rows = [sum(adjugate[3 * r + k] * rhs[:, k] for k in range(3)) for r in range(3)]
     return -np.stack(rows, axis=-1) / det[:, None]
 
@@ -341,16 +342,18 @@ def _adjugate(matrices: np.ndarray) -> tuple[tuple[np.ndarray, ...], np.ndarray]
     return adjugate, a * adjugate[0] + b * adjugate[3] + c * adjugate[6]
 
 
-def _frobenius_condition(matrices: np.ndarray) -> np.ndarray:
-    """Return |A|_F |A^-1|_F of (N, 3, 3) matrices, inf where det A = 0 (closed form)."""
-    adjugate, det = _adjugate(matrices)
+def _frobenius_condition(matrices: np.ndarray, adjugate=None) -> np.ndarray:
+    """Return |A|_F |A^-1|_F of (N, 3, 3) matrices, inf where det A = 0 (closed form).
+
+    ``adjugate``: :func:`_adjugate` of ``matrices`` if the caller has it (else computed)."""
+    adjugate, det = _adjugate(matrices) if adjugate is None else adjugate
     adjugate_norm = np.sqrt(sum(entry * entry for entry in adjugate))
     norm = np.sqrt(np.einsum("nij,nij->n", matrices, matrices))
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(det != 0.0, norm * adjugate_norm / np.abs(det), np.inf)
 
 
-def _condition_numbers(matrices: np.ndarray) -> np.ndarray:
+def _condition_numbers(matrices: np.ndarray, adjugate=None) -> np.ndarray:
     """Return the 2-norm condition numbers of (N, 3, 3) matrices, exact where it matters.
 
     The SVD of every matrix (``np.linalg.cond``) was half the cost of a Jacobian; the
@@ -359,7 +362,7 @@ def _condition_numbers(matrices: np.ndarray) -> np.ndarray:
     a factor of 2: the closed form's own error is about cond x 1e-16 relative). Elsewhere
     cond_F stands in: the test ``cond > SINGULAR_CONDITION_NUMBER`` is false either way.
     """
-    condition = _frobenius_condition(matrices)
+    condition = _frobenius_condition(matrices, adjugate)
     suspect = ~(condition <= SINGULAR_CONDITION_NUMBER / 2.0)  # NaN or inf included
     if np.any(suspect):
         condition[suspect] = np.linalg.cond(matrices[suspect])
