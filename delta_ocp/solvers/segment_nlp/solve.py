@@ -435,7 +435,7 @@ def _wants_fallback_starts(candidates: list[StartOutcome]) -> bool:
     relaxation, the iteration cap), so the answer was a certified start point 171 % above
     the optimum; 2 of the 8 fallback starts reach it. Where nothing is certified the old
     path has run already (the verdict's judges), as before: on the seeded random tasks
-    that no search solves, the fallback starts doubled the time and certified none.
+    that no search solves, the fallback starts took 1.4-2.9x the time and certified none.
     Only candidates are added, so no answer gets worse, and an answer with a solved
     certified run is unchanged.
     """
