@@ -55,13 +55,14 @@ __all__ = [
 DEFAULT_SCALED_SAMPLES = 256
 
 #: Seed streams of the random and the rate shapes, apart from the random starts', and of
-#: the SQP's fallback starts (``peak_sqp/solve.py``): one registry, so no two collide.
+#: the fallback starts of both solvers (:func:`fallback_start_rows`): one registry, so no
+#: two collide.
 SAMPLE_STREAM = 1
 RATE_STREAM = 2
 FALLBACK_STREAM = 3
 
 #: Uniform random starts a solver adds when its default starts give no answer it trusts
-#: (the SQP: none certified; IPOPT: no run that IPOPT solved certified).
+#: (the SQP: no point certified; IPOPT: a point certified, but none by a run it solved).
 FALLBACK_RANDOM_STARTS = 8
 
 #: Caps on the start policy's integer options (the ipopt and sqp options share them), so

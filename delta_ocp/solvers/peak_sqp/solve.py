@@ -10,9 +10,9 @@ stopped outside runs once more from its least violating point (``_restarts``); i
 run stops outside too, the start runs again with the elastic slack priced ten times
 higher (``_repriced``). If no point of any start passes the checker, each start's least
 violating end is brought inside by :mod:`.restoration` and run once more from there
-(``_restored``). If still none passes, ``FALLBACK_RANDOM_STARTS`` more random starts
-run, with restarts (``_attempt``). Both are fallbacks, so every answer that certifies
-without them is unchanged.
+(``_restored``). If still none passes, ``n_fallback_starts`` more random starts
+(:func:`..starts.fallback_start_rows`) run, with restarts (``_attempt``). Both are
+fallbacks, so every answer that certifies without them is unchanged.
 """
 
 from __future__ import annotations
