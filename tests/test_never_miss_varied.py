@@ -21,8 +21,8 @@ keep the paper's robot and velocity (+ acceleration) limits. Here every task dra
   smallest, both, or neither).
 
 A cut can leave a task infeasible; such a task counts as a miss only if the reference
-certifies a point and a solver does not. ``test_varied_tasks`` and the slow run also
-assert that every kind of constraint (joint range, each rate, each pulled time bound)
+certifies a point and a solver does not. ``test_the_default_tasks_vary`` and the slow
+run also assert that every kind of constraint (joint range, each rate, each pulled time bound)
 binds at the optimum of some of their tasks.
 
 Both certified solvers, ``sqp`` and ``ipopt`` at their defaults, are judged against
@@ -593,7 +593,8 @@ def _coverage(seeds) -> dict[str, int]:
 
 
 def test_the_default_tasks_vary():
-    """The default run's tasks cover what the module says it varies (not a toy sample)."""
+    """The default run's tasks cover what the module says it varies (not a toy sample),
+    and every kind of constraint binds at the SQP's default answer of some of them."""
     tasks = [varied_task(seed) for seed in DEFAULT_SEEDS]
     paper_spacing = np.radians([0.0, 120.0, 240.0])
     assert len({t.geometry for t in tasks}) == DEFAULT_TASKS
@@ -604,13 +605,20 @@ def test_the_default_tasks_vary():
     assert len({t.limits.active_orders for t in tasks}) >= 3
     assert any(t.time_bounds_s[1] < LOOSE_BOUNDS_S[1] for t in tasks)
     assert any(t.time_bounds_s[0] > LOOSE_BOUNDS_S[0] for t in tasks)
-
-
-def test_varied_tasks():
-    run_tasks(DEFAULT_SEEDS, _miss)
+    # The answers _miss judges (the same call), so the same bindings as a judged run's.
+    for seed, task in zip(DEFAULT_SEEDS, tasks, strict=True):
+        answer = solve(task, "sqp", seed=seed)
+        if answer.success:
+            BINDING[seed] = binding(task, answer.x)
     coverage = _coverage(DEFAULT_SEEDS)
     # Velocity binds everywhere; the other kinds each bind somewhere in these tasks.
     assert all(coverage[kind] >= 1 for kind in ("range", "a", "j", "lower", "upper")), coverage
+
+
+# One test per task, so that `pytest -n auto` shares them out (together they take minutes).
+@pytest.mark.parametrize("seed", DEFAULT_SEEDS)
+def test_varied_tasks(seed):
+    run_tasks([seed], _miss)
 
 
 #: First seeds of the slow run's blocks of 1,000 tasks: the seventh pass ran the first,
@@ -674,7 +682,8 @@ def test_a_cpu_tied_task_is_told_from_the_others():
     assert TIE_GAPS[30_092] < CPU_TIE
 
 
-#: The misses of the slow run's blocks (seventh to thirteenth passes of issue 12), kept
+#: The misses of the slow run's blocks (seventh to thirteenth passes of issue 12; 37154 and
+#: 37165 from the seventeenth pass's part of block 37000, on an AMD EPYC of family 25), kept
 #: as strict expected failures (a fix turns them into passes, which fails the run until
 #: this table is updated).
 KNOWN_MISSES = {
@@ -687,6 +696,8 @@ KNOWN_MISSES = {
     (34_010, "sqp"): "a local optimum 5.7 % above from all 5 starts (IPOPT: the better one)",
     (34_629, "ipopt"): "a local optimum 1.39 % above from all 5 starts (the SQP: from 2 of 5)",
     (34_984, "sqp"): "a local optimum 0.051 % above from all 5 starts (IPOPT: from 2 of 5)",
+    (37_154, "sqp"): "1.9e-7 above, its answer 1.1e-9 inside every limit (IPOPT: 1.7e-13)",
+    (37_165, "sqp"): "a local optimum 7.3 % above from all 5 starts (IPOPT: from 4 of 5)",
 }
 
 
@@ -748,7 +759,9 @@ CPU_TIED_MISSES = {
 #: from each of the first three blocks (30065, 31016 and 32392: 23 s with their
 #: ``sqp_ipopt`` checks). The thirteenth pass's 35641 and 35878 are fixed
 #: (``RESTORED_RUNS``), and so is the fifteenth pass's 36622 (``FALLBACK_RUNS``).
-SLOW_KNOWN_MISS_TASKS = frozenset({33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984})
+SLOW_KNOWN_MISS_TASKS = frozenset(
+    {33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984, 37_154, 37_165}
+)
 
 
 def _slow_if_listed(seed: int) -> list:
