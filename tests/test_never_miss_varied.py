@@ -682,8 +682,8 @@ def test_a_cpu_tied_task_is_told_from_the_others():
     assert TIE_GAPS[30_092] < CPU_TIE
 
 
-#: The misses of the slow run's blocks (seventh to thirteenth passes of issue 12; 37154 and
-#: 37165 from the seventeenth pass's part of block 37000, on an AMD EPYC of family 25), kept
+#: The misses of the slow run's blocks (seventh to thirteenth passes of issue 12; 37154,
+#: 37165 and 37392 from the seventeenth pass's block 37000, on an AMD EPYC of family 25), kept
 #: as strict expected failures (a fix turns them into passes, which fails the run until
 #: this table is updated).
 KNOWN_MISSES = {
@@ -698,6 +698,8 @@ KNOWN_MISSES = {
     (34_984, "sqp"): "a local optimum 0.051 % above from all 5 starts (IPOPT: from 2 of 5)",
     (37_154, "sqp"): "1.9e-7 above, its answer 1.1e-9 inside every limit (IPOPT: 1.7e-13)",
     (37_165, "sqp"): "a local optimum 7.3 % above from all 5 starts (IPOPT: from 4 of 5)",
+    (37_392, "sqp"): "a local optimum 0.39 % above from all 5 starts (1 of 8 random finds it)",
+    (37_392, "ipopt"): "a local optimum 0.39 % above from all 5 starts (and 8 random ones)",
 }
 
 
@@ -760,7 +762,7 @@ CPU_TIED_MISSES = {
 #: ``sqp_ipopt`` checks). The thirteenth pass's 35641 and 35878 are fixed
 #: (``RESTORED_RUNS``), and so is the fifteenth pass's 36622 (``FALLBACK_RUNS``).
 SLOW_KNOWN_MISS_TASKS = frozenset(
-    {33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984, 37_154, 37_165}
+    {33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984, 37_154, 37_165, 37_392}
 )
 
 
@@ -802,8 +804,8 @@ KNOWN_MISS_TASKS = sorted(
 
 def _both_known(seed: int, tie_of_range: float):
     """A task of the known misses; a strict expected failure where both solvers miss it
-    on this CPU (none now; 33580 as its tie rule builds it was one on ZEN5 until IPOPT's
-    fallback starts)."""
+    on this CPU (37392 of block 37000, the one such task; 33580 as its tie rule builds it
+    was one on ZEN5 until IPOPT's fallback starts)."""
     table = CPU_TIED_MISSES if tie_of_range else KNOWN_MISSES
     both = all(
         (seed, solver) in table and _missed_here((seed, solver)) for solver in ("sqp", "ipopt")
