@@ -39,18 +39,20 @@ of the limits, above it there (``floor_judgement``): near a degenerate or
 ill-conditioned constraint the reference's 1e-9 of tolerance alone can be worth more
 than 1e-7 of time.
 
-``pytest -m slow -k varied_tasks_1000`` runs seven blocks of 1,000 tasks (seeds
-30000-36999; ``-k "varied_tasks_1000 and 31000"`` one of them);
+``pytest -m slow -k varied_tasks_1000`` runs eight blocks of 1,000 tasks (seeds
+30000-37999; ``-k "varied_tasks_1000 and 31000"`` one of them);
 ``-k cpu_tied_varied`` judges only each block's CPU-tied tasks (``CPU_TIE``: those whose
 generation hangs on the CPU's rounding), to judge the blocks again on a new CPU;
 ``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
 ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
-**In 7,000 tasks IPOPT missed 3 and the SQP 6, never both on one task** (each block as
-the CPU that judged it builds it; the CPU-tied tasks of the first four judged again on
-the sixth block's CPU add one SQP miss; on the fifteenth pass's CPU that task is
-missed by both). The seventh block, 36000, had one SQP miss, since fixed: in 7,000
-tasks IPOPT 3, the SQP 6. History of the runs:
+**In 8,000 tasks IPOPT missed 4 and the SQP 9, both on one task (37392)** (each block
+as the CPU that judged it builds it; the CPU-tied tasks of the first four judged again
+on the sixth block's CPU add one SQP miss; on the fifteenth pass's CPU that task was
+missed by both until IPOPT's fallback starts). The seventh block, 36000, had one SQP
+miss, since fixed: in 7,000 tasks IPOPT 3, the SQP 6, never both on one task; the
+eighth, 37000, added IPOPT 1 and the SQP 3, one task of them missed by both. History
+of the runs:
 
 - First run (the loose solves then the SQP's, so a few tasks differ): 10 misses, the
   SQP 8 and IPOPT 4. 32 of its tasks had a key point on the joint range's end (within
@@ -210,6 +212,18 @@ tasks IPOPT 3, the SQP 6. History of the runs:
   certified but none by a run it solved; 33580 then reaches the reference
   (``IPOPT_FALLBACK_RUNS``), so no task of the tables is missed by both solvers on
   either CPU. The fallback only adds candidates, so no answer judged before gets worse.
+- Seventeenth pass, on an AMD EPYC of family 25 (Zen 3): block 37000 on 44ecf5e, two
+  processes (a first try on d8dc71d, about 290 tasks, was lost with the machine but
+  found 37154 and 37165 too). All 1,000 judged (1:46 and 1:38 h): IPOPT 1 miss, the
+  SQP 3 (binding: range 287, velocity 722, acceleration 213, jerk 195, lower bound
+  407, upper bound 301). The SQP's: 37154 (7 segments, 1.9e-7 above: its answer
+  1.1e-9 inside every limit) and 37165 (15 segments, a local optimum 7.3 % above from
+  all 5 starts; IPOPT reaches the optimum from 4 of 5). IPOPT's, 37392 (14 segments,
+  velocity and jerk), the SQP misses too: from every default start both end 0.39 %
+  above, and of the 16 fallback starts of both only one SQP run reaches the optimum,
+  which makes the ninth segment short (0.021 against 0.114 s) and its neighbours
+  longer. The first task missed by both solvers, so ``sqp_ipopt`` misses it too (a
+  strict expected failure).
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
