@@ -21,9 +21,9 @@ keep the paper's robot and velocity (+ acceleration) limits. Here every task dra
   smallest, both, or neither).
 
 A cut can leave a task infeasible; such a task counts as a miss only if the reference
-certifies a point and a solver does not. ``test_the_default_tasks_vary`` and the slow
-run also assert that every kind of constraint (joint range, each rate, each pulled time bound)
-binds at the optimum of some of their tasks.
+certifies a point and a solver does not. The default and the slow run also assert that
+every kind of constraint (joint range, each rate, each pulled time bound) binds at the
+optimum of some of their tasks.
 
 Both certified solvers, ``sqp`` and ``ipopt`` at their defaults, are judged against
 one reference: the best total, each point checked by ``independent_violation``
@@ -585,8 +585,7 @@ def _miss(seed: int) -> str | None:
     """What went wrong on task ``seed`` for either solver, or None (known misses aside)."""
     problem, results = _judged(seed)[:2]
     TASKS_RUN.add(seed)
-    if results["sqp"].success:
-        BINDING[seed] = binding(problem, results["sqp"].x)
+    _record_binding(seed, problem, results["sqp"])
     misses = []
     for name in results:
         miss = _solver_miss(seed, name)
@@ -600,6 +599,12 @@ def _miss(seed: int) -> str | None:
     return f"task {seed} ({family}, orders {problem.limits.active_orders}): " + "; ".join(misses)
 
 
+def _record_binding(seed: int, problem, sqp_answer) -> None:
+    """Note which kinds of constraint bind at the SQP's answer to task ``seed``."""
+    if sqp_answer.success:
+        BINDING[seed] = binding(problem, sqp_answer.x)
+
+
 def _coverage(seeds) -> dict[str, int]:
     """How many of the tasks run had each kind of constraint binding at the optimum."""
     kinds = ("range", "v", "a", "j", "lower", "upper")
@@ -607,8 +612,7 @@ def _coverage(seeds) -> dict[str, int]:
 
 
 def test_the_default_tasks_vary():
-    """The default run's tasks cover what the module says it varies (not a toy sample),
-    and every kind of constraint binds at the SQP's default answer of some of them."""
+    """The default run's tasks cover what the module says it varies (not a toy sample)."""
     tasks = [varied_task(seed) for seed in DEFAULT_SEEDS]
     paper_spacing = np.radians([0.0, 120.0, 240.0])
     assert len({t.geometry for t in tasks}) == DEFAULT_TASKS
@@ -619,20 +623,24 @@ def test_the_default_tasks_vary():
     assert len({t.limits.active_orders for t in tasks}) >= 3
     assert any(t.time_bounds_s[1] < LOOSE_BOUNDS_S[1] for t in tasks)
     assert any(t.time_bounds_s[0] > LOOSE_BOUNDS_S[0] for t in tasks)
-    # The answers _miss judges (the same call), so the same bindings as a judged run's.
-    for seed, task in zip(DEFAULT_SEEDS, tasks, strict=True):
-        answer = solve(task, "sqp", seed=seed)
-        if answer.success:
-            BINDING[seed] = binding(task, answer.x)
-    coverage = _coverage(DEFAULT_SEEDS)
-    # Velocity binds everywhere; the other kinds each bind somewhere in these tasks.
-    assert all(coverage[kind] >= 1 for kind in ("range", "a", "j", "lower", "upper")), coverage
 
 
 # One test per task, so that `pytest -n auto` shares them out (together they take minutes).
 @pytest.mark.parametrize("seed", DEFAULT_SEEDS)
 def test_varied_tasks(seed):
     run_tasks([seed], _miss)
+
+
+def test_every_kind_of_constraint_binds_in_the_default_tasks():
+    """At the SQP's default answers: those the judged tasks above recorded, and the same
+    call here for the tasks this process did not judge (``pytest -n auto`` shares them out)."""
+    for seed in DEFAULT_SEEDS:
+        if seed not in BINDING:
+            task = varied_task(seed)
+            _record_binding(seed, task, solve(task, "sqp", seed=seed))
+    coverage = _coverage(DEFAULT_SEEDS)
+    # Velocity binds everywhere; the other kinds each bind somewhere in these tasks.
+    assert all(coverage[kind] >= 1 for kind in ("range", "a", "j", "lower", "upper")), coverage
 
 
 #: First seeds of the slow run's blocks of 1,000 tasks: the seventh pass ran the first,
