@@ -646,8 +646,9 @@ def test_every_kind_of_constraint_binds_in_the_default_tasks():
 #: First seeds of the slow run's blocks of 1,000 tasks: the seventh pass ran the first,
 #: the eighth the second and third, the tenth and eleventh passes the fourth, the
 #: twelfth the fifth, the thirteenth the sixth, the fourteenth the seventh, the
-#: seventeenth began the eighth (``-k "varied_tasks_1000 and 31000"`` runs one block alone).
-SLOW_BLOCKS = (30_000, 31_000, 32_000, 33_000, 34_000, 35_000, 36_000, 37_000)
+#: seventeenth the eighth, the eighteenth the ninth (``-k "varied_tasks_1000 and 31000"``
+#: runs one block alone).
+SLOW_BLOCKS = (30_000, 31_000, 32_000, 33_000, 34_000, 35_000, 36_000, 37_000, 38_000)
 
 
 @pytest.mark.slow
