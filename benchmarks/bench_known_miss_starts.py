@@ -1,0 +1,170 @@
+"""Which start policies turn the varied tasks' known misses into hits, and at what cost?
+
+Run: python benchmarks/bench_known_miss_starts.py [--variant NAME=JSON ...] [--seeds S ...]
+                                                  [--repeats 3] [--parts judge cost]
+
+The tasks, the reference and the judgement are those of the slow test
+``tests/test_never_miss_varied.py`` (imported from there, so they cannot drift
+apart): for every task of ``KNOWN_MISSES`` (and the CPU-tied ``CPU_TIED_MISSES``,
+built with the tie rule) the script judges both certified solvers, ``ipopt`` and
+``sqp``, at their defaults and with each variant's options (a mapping of the
+solver's ``Options`` fields, shared by both solvers: ``n_random_starts``,
+``n_rate_shapes``, ``n_scaled_samples``, ...). A variant "fixes" a known miss when
+the test's ``_answer_miss`` passes its answer.
+
+Fixing a miss is half of the question: a start policy is paid on every task. The
+``cost`` part (run by default, beside ``judge``) times each solver at its default and
+with each variant on the paper's four cases and on the default run's twelve varied
+tasks (``DEFAULT_SEEDS``): median wall time over ``--repeats`` solves, alternated,
+and the ratio to the default. It does not re-judge the blocks: a variant that
+fixes every known miss can still miss tasks the default hits, so shipping one
+needs the slow runs again (about 1.7 h per block of 1,000 on two Zen 3 cores).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+import warnings
+from pathlib import Path
+
+from _timing import machine
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+
+SOLVERS = ("ipopt", "sqp")
+DEFAULT_VARIANTS = {
+    "rate64": {"n_rate_shapes": 64},
+    "random5": {"n_random_starts": 5},
+    "random8": {"n_random_starts": 8},
+}
+PAPER_CASES = {
+    "paper v10 t[0.05,0.1]": {},
+    "paper v10 t[0.01,0.1]": {"time_bounds_s": (0.01, 0.1)},
+    "paper v10 a400 t[0.05,0.1]": {"max_acceleration_rad_s2": 400.0},
+    "paper v10 a400 t[0.01,0.1]": {"max_acceleration_rad_s2": 400.0, "time_bounds_s": (0.01, 0.1)},
+}
+
+
+def parse_variants(texts) -> dict:
+    """``NAME=JSON`` strings as {name: options}; the defaults when none is given."""
+    if not texts:
+        return dict(DEFAULT_VARIANTS)
+    variants = {}
+    for text in texts:
+        name, sep, options = text.partition("=")
+        if not sep or not name:
+            raise SystemExit(f"--variant must be NAME=JSON, got {text!r}")
+        try:
+            variants[name] = json.loads(options)
+        except json.JSONDecodeError as exc:
+            raise SystemExit(f"--variant {name}: not JSON ({exc})") from None
+    return variants
+
+
+def known_tasks(varied, seeds) -> list[tuple[int, float, set[str]]]:
+    """(seed, tie rule, solvers that miss it) of every known miss, by seed."""
+    tasks: dict[tuple[int, float], set[str]] = {}
+    for seed, solver in varied.KNOWN_MISSES:
+        tasks.setdefault((seed, 0.0), set()).add(solver)
+    for seed, solver in varied.CPU_TIED_MISSES:
+        tasks.setdefault((seed, varied.TIE_OF_RANGE), set()).add(solver)
+    chosen = [(s, tie, names) for (s, tie), names in sorted(tasks.items())]
+    return [task for task in chosen if not seeds or task[0] in seeds]
+
+
+def judge(varied, solve, variants, tasks) -> dict:
+    """Print each known-miss task's verdicts; return {variant: misses fixed, misses made}."""
+    tally = {name: [0, 0] for name in ["default", *variants]}
+    print("\nknown-miss tasks: solver, policy, verdict, gap to the reference, wall time")
+    for seed, tie, missed_by in tasks:
+        start = time.perf_counter()
+        judged = varied._judged(seed, tie)
+        degrees = "-".join(map(str, judged.problem.degrees))
+        print(
+            f"task {seed} ({degrees}, orders {judged.problem.limits.active_orders}), "
+            f"known miss of {'+'.join(sorted(missed_by))}, reference {judged.reference:.9g} s "
+            f"(judged in {time.perf_counter() - start:.0f} s)"
+        )
+        for solver in SOLVERS:
+            for name, options in [("default", None), *variants.items()]:
+                start = time.perf_counter()
+                result = solve(judged.problem, solver, seed=seed, options=options)
+                wall_s = time.perf_counter() - start
+                missed = varied._answer_miss(seed, solver, result, tie) is not None
+                if solver in missed_by and not missed:
+                    tally[name][0] += 1
+                if solver not in missed_by and missed:
+                    tally[name][1] += 1
+                gap = result.fun / judged.reference - 1 if result.success else float("nan")
+                verdict = "miss" if missed else "hit"
+                print(f"  {solver:5s} {name:9s} {verdict:4s} {gap:+.2e} {wall_s:6.2f} s")
+    return tally
+
+
+def cost(solve, problems, variants, repeats: int) -> None:
+    """Median wall time per solver and policy over ``problems``, alternated, and ratios."""
+    names = ["default", *variants]
+    for solver in SOLVERS:
+        times = {name: [] for name in names}
+        for problem, seed in problems:
+            per_name = {name: [] for name in names}
+            for _ in range(repeats):
+                for name in names:
+                    start = time.perf_counter()
+                    solve(problem, solver, seed=seed, options=variants.get(name))
+                    per_name[name].append(time.perf_counter() - start)
+            for name in names:
+                times[name].append(statistics.median(per_name[name]))
+        base = sum(times["default"])
+        summary = ", ".join(
+            f"{name} {sum(times[name]) * 1e3:.0f} ms ({sum(times[name]) / base:.2f}x)"
+            for name in names
+        )
+        print(f"  {solver}: sum of medians over {len(problems)} problems: {summary}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--variant", action="append", help="NAME=JSON solver options")
+    parser.add_argument("--seeds", type=int, nargs="*", help="only these known-miss tasks")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument(
+        "--parts",
+        nargs="+",
+        choices=("judge", "cost"),
+        default=("judge", "cost"),
+        help="judge the known misses, time the policies, or both (the default)",
+    )
+    args = parser.parse_args()
+    variants = parse_variants(args.variant)
+
+    warnings.simplefilter("ignore", RuntimeWarning)
+    import test_never_miss_varied as varied
+
+    from delta_ocp.problem import paper_problem
+    from delta_ocp.solvers.registry import solve
+
+    print(machine())
+    print(f"variants: {json.dumps(variants)}")
+    if "judge" in args.parts:
+        tally = judge(varied, solve, variants, known_tasks(varied, set(args.seeds or ())))
+        print("\nper policy: known misses fixed, hits turned into misses (on these tasks only)")
+        for name, (fixed, made) in tally.items():
+            print(f"  {name:9s} fixed {fixed}, made {made}")
+    if "cost" not in args.parts:
+        return
+    paper = [(paper_problem(**kwargs), 0) for kwargs in PAPER_CASES.values()]
+    default_tasks = [(varied.varied_task(seed), seed) for seed in varied.DEFAULT_SEEDS]
+    print(f"\ncost, median of {args.repeats} alternated solves per problem:")
+    print(" the paper's four cases")
+    cost(solve, paper, variants, args.repeats)
+    print(" the default run's twelve varied tasks")
+    cost(solve, default_tasks, variants, args.repeats)
+
+
+if __name__ == "__main__":
+    main()
