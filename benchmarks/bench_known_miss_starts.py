@@ -40,6 +40,7 @@ DEFAULT_VARIANTS = {
     "rate64": {"n_rate_shapes": 64},
     "random5": {"n_random_starts": 5},
     "random8": {"n_random_starts": 8},
+    "rate64+random8": {"n_rate_shapes": 64, "n_random_starts": 8},
 }
 PAPER_CASES = {
     "paper v10 t[0.05,0.1]": {},
@@ -101,7 +102,7 @@ def judge(varied, solve, variants, tasks) -> dict:
                     tally[name][1] += 1
                 gap = result.fun / judged.reference - 1 if result.success else float("nan")
                 verdict = "miss" if missed else "hit"
-                print(f"  {solver:5s} {name:9s} {verdict:4s} {gap:+.2e} {wall_s:6.2f} s")
+                print(f"  {solver:5s} {name:14s} {verdict:4s} {gap:+.2e} {wall_s:6.2f} s")
     return tally
 
 
@@ -154,7 +155,7 @@ def main() -> None:
         tally = judge(varied, solve, variants, known_tasks(varied, set(args.seeds or ())))
         print("\nper policy: known misses fixed, hits turned into misses (on these tasks only)")
         for name, (fixed, made) in tally.items():
-            print(f"  {name:9s} fixed {fixed}, made {made}")
+            print(f"  {name:14s} fixed {fixed}, made {made}")
     if "cost" not in args.parts:
         return
     paper = [(paper_problem(**kwargs), 0) for kwargs in PAPER_CASES.values()]
