@@ -7,7 +7,8 @@ The tasks, the reference and the judgement are those of the slow test
 ``tests/test_never_miss_varied.py`` (imported from there, so they cannot drift
 apart): for every task of ``KNOWN_MISSES`` (and the CPU-tied ``CPU_TIED_MISSES``,
 built with the tie rule) the script judges both certified solvers, ``ipopt`` and
-``sqp``, at their defaults and with each variant's options (a mapping of the
+``sqp`` (``--solvers``: also ``sqp_ipopt``, which misses a task only where both
+do), at their defaults and with each variant's options (a mapping of the
 solver's ``Options`` fields, shared by both solvers: ``n_random_starts``,
 ``n_rate_shapes``, ``n_scaled_samples``, ...). A variant "fixes" a known miss when
 the test's ``_answer_miss`` passes its answer.
@@ -36,6 +37,8 @@ from _timing import machine
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 SOLVERS = ("ipopt", "sqp")
+#: The solvers ``--solvers`` may name; ``sqp_ipopt`` misses a task only where both miss.
+KNOWN_SOLVERS = (*SOLVERS, "sqp_ipopt")
 DEFAULT_VARIANTS = {
     "rate64": {"n_rate_shapes": 64},
     "random5": {"n_random_starts": 5},
@@ -77,7 +80,11 @@ def known_tasks(varied, seeds) -> list[tuple[int, float, set[str]]]:
     return [task for task in chosen if not seeds or task[0] in seeds]
 
 
-def judge(varied, solve, variants, tasks) -> dict:
+def _known_to_miss(solver: str, missed_by: set[str]) -> bool:
+    return solver in missed_by or (solver == "sqp_ipopt" and set(SOLVERS) <= missed_by)
+
+
+def judge(varied, solve, solvers, variants, tasks) -> dict:
     """Print each known-miss task's verdicts; return {variant: misses fixed, misses made}."""
     tally = {name: [0, 0] for name in ["default", *variants]}
     print("\nknown-miss tasks: solver, policy, verdict, gap to the reference, wall time")
@@ -90,26 +97,27 @@ def judge(varied, solve, variants, tasks) -> dict:
             f"known miss of {'+'.join(sorted(missed_by))}, reference {judged.reference:.9g} s "
             f"(judged in {time.perf_counter() - start:.0f} s)"
         )
-        for solver in SOLVERS:
+        for solver in solvers:
             for name, options in [("default", None), *variants.items()]:
                 start = time.perf_counter()
                 result = solve(judged.problem, solver, seed=seed, options=options)
                 wall_s = time.perf_counter() - start
                 missed = varied._answer_miss(seed, solver, result, tie) is not None
-                if solver in missed_by and not missed:
+                known = _known_to_miss(solver, missed_by)
+                if known and not missed:
                     tally[name][0] += 1
-                if solver not in missed_by and missed:
+                if not known and missed:
                     tally[name][1] += 1
                 gap = result.fun / judged.reference - 1 if result.success else float("nan")
                 verdict = "miss" if missed else "hit"
-                print(f"  {solver:5s} {name:14s} {verdict:4s} {gap:+.2e} {wall_s:6.2f} s")
+                print(f"  {solver:9s} {name:14s} {verdict:4s} {gap:+.2e} {wall_s:6.2f} s")
     return tally
 
 
-def cost(solve, problems, variants, repeats: int) -> None:
+def cost(solve, solvers, problems, variants, repeats: int) -> None:
     """Median wall time per solver and policy over ``problems``, alternated, and ratios."""
     names = ["default", *variants]
-    for solver in SOLVERS:
+    for solver in solvers:
         times = {name: [] for name in names}
         for problem, seed in problems:
             per_name = {name: [] for name in names}
@@ -132,6 +140,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--variant", action="append", help="NAME=JSON solver options")
     parser.add_argument("--seeds", type=int, nargs="*", help="only these known-miss tasks")
+    parser.add_argument("--solvers", nargs="+", choices=KNOWN_SOLVERS, default=SOLVERS)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument(
         "--parts",
@@ -152,7 +161,8 @@ def main() -> None:
     print(machine())
     print(f"variants: {json.dumps(variants)}")
     if "judge" in args.parts:
-        tally = judge(varied, solve, variants, known_tasks(varied, set(args.seeds or ())))
+        tasks = known_tasks(varied, set(args.seeds or ()))
+        tally = judge(varied, solve, args.solvers, variants, tasks)
         print("\nper policy: known misses fixed, hits turned into misses (on these tasks only)")
         for name, (fixed, made) in tally.items():
             print(f"  {name:14s} fixed {fixed}, made {made}")
@@ -162,9 +172,9 @@ def main() -> None:
     default_tasks = [(varied.varied_task(seed), seed) for seed in varied.DEFAULT_SEEDS]
     print(f"\ncost, median of {args.repeats} alternated solves per problem:")
     print(" the paper's four cases")
-    cost(solve, paper, variants, args.repeats)
+    cost(solve, args.solvers, paper, variants, args.repeats)
     print(" the default run's twelve varied tasks")
-    cost(solve, default_tasks, variants, args.repeats)
+    cost(solve, args.solvers, default_tasks, variants, args.repeats)
 
 
 if __name__ == "__main__":
