@@ -849,6 +849,24 @@ def test_sqp_then_ipopt_misses_none_of_the_known_misses(seed, tie_of_range):
     assert miss is None, miss
 
 
+#: A start policy with more starts than the default's (the cheapest of 64 rate shapes
+#: and eight random starts instead of three; ``benchmarks/bench_known_miss_starts.py``,
+#: issue 12's eighteenth pass): on the known-miss tasks it fixes six of the SQP's ten
+#: misses and two of IPOPT's four, 37392 among them, and never the same task's two.
+MORE_STARTS = {"n_rate_shapes": 64, "n_random_starts": 8}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("seed", "tie_of_range"), KNOWN_MISS_TASKS)
+def test_sqp_then_ipopt_with_more_starts_misses_none_of_the_known_misses(seed, tie_of_range):
+    """With ``MORE_STARTS``, ``sqp_ipopt`` reaches the reference on every known-miss task,
+    37392 included (the README's advice where a miss costs more than 2-4x the time)."""
+    problem = _judged(seed, tie_of_range).problem
+    result = solve(problem, "sqp_ipopt", seed=seed, options=MORE_STARTS)
+    miss = _answer_miss(seed, "sqp_ipopt", result, tie_of_range)
+    assert miss is None, miss
+
+
 #: Tasks IPOPT missed with a key point on the joint range's end, whose generation the
 #: fixes did not move. 30425 and 30560 (0.99 % and 4.8e-7 above): their angle slots
 #: next to that key point are now neutral (``knots_at_range_end`` in
