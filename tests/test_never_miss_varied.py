@@ -706,7 +706,8 @@ def test_a_cpu_tied_task_is_told_from_the_others():
 
 
 #: The misses of the slow run's blocks (seventh to thirteenth passes of issue 12; 37154,
-#: 37165 and 37392 from the seventeenth pass's block 37000, on an AMD EPYC of family 25), kept
+#: 37165 and 37392 from the seventeenth pass's block 37000 and 38427 from the eighteenth's
+#: block 38000, on an AMD EPYC of family 25), kept
 #: as strict expected failures (a fix turns them into passes, which fails the run until
 #: this table is updated).
 KNOWN_MISSES = {
@@ -723,6 +724,7 @@ KNOWN_MISSES = {
     (37_165, "sqp"): "a local optimum 7.3 % above from all 5 starts (IPOPT: from 4 of 5)",
     (37_392, "sqp"): "a local optimum 0.39 % above from all 5 starts (1 of 8 random finds it)",
     (37_392, "ipopt"): "a local optimum 0.39 % above from all 5 starts (and 8 random ones)",
+    (38_427, "sqp"): "a local optimum 1.8 % above from all 5 starts (IPOPT: from 2 of 5)",
 }
 
 
@@ -785,7 +787,7 @@ CPU_TIED_MISSES = {
 #: ``sqp_ipopt`` checks). The thirteenth pass's 35641 and 35878 are fixed
 #: (``RESTORED_RUNS``), and so is the fifteenth pass's 36622 (``FALLBACK_RUNS``).
 SLOW_KNOWN_MISS_TASKS = frozenset(
-    {33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984, 37_154, 37_165, 37_392}
+    {33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984, 37_154, 37_165, 37_392, 38_427}
 )
 
 
@@ -851,8 +853,8 @@ def test_sqp_then_ipopt_misses_none_of_the_known_misses(seed, tie_of_range):
 
 #: A start policy with more starts than the default's (the cheapest of 64 rate shapes
 #: and eight random starts instead of three; ``benchmarks/bench_known_miss_starts.py``,
-#: issue 12's eighteenth pass): on the known-miss tasks it fixes six of the SQP's ten
-#: misses and two of IPOPT's four, 37392 among them, and never the same task's two.
+#: issue 12's eighteenth pass): on the known-miss tasks it fixes seven of the SQP's
+#: eleven misses and two of IPOPT's four, 37392 among them, and never the same task's two.
 MORE_STARTS = {"n_rate_shapes": 64, "n_random_starts": 8}
 
 
