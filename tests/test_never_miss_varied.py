@@ -39,20 +39,20 @@ of the limits, above it there (``floor_judgement``): near a degenerate or
 ill-conditioned constraint the reference's 1e-9 of tolerance alone can be worth more
 than 1e-7 of time.
 
-``pytest -m slow -k varied_tasks_1000`` runs eight blocks of 1,000 tasks (seeds
-30000-37999; ``-k "varied_tasks_1000 and 31000"`` one of them);
+``pytest -m slow -k varied_tasks_1000`` runs nine blocks of 1,000 tasks (seeds
+30000-38999; ``-k "varied_tasks_1000 and 31000"`` one of them);
 ``-k cpu_tied_varied`` judges only each block's CPU-tied tasks (``CPU_TIE``: those whose
 generation hangs on the CPU's rounding), to judge the blocks again on a new CPU;
 ``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
 ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
-**In 8,000 tasks IPOPT missed 4 and the SQP 9, both on one task (37392)** (each block
+**In 9,000 tasks IPOPT missed 4 and the SQP 10, both on one task (37392)** (each block
 as the CPU that judged it builds it; the CPU-tied tasks of the first four judged again
 on the sixth block's CPU add one SQP miss; on the fifteenth pass's CPU that task was
 missed by both until IPOPT's fallback starts). The seventh block, 36000, had one SQP
 miss, since fixed: in 7,000 tasks IPOPT 3, the SQP 6, never both on one task; the
-eighth, 37000, added IPOPT 1 and the SQP 3, one task of them missed by both. History
-of the runs:
+eighth, 37000, added IPOPT 1 and the SQP 3, one task of them missed by both; the
+ninth, 38000, the SQP 1. History of the runs:
 
 - First run (the loose solves then the SQP's, so a few tasks differ): 10 misses, the
   SQP 8 and IPOPT 4. 32 of its tasks had a key point on the joint range's end (within
@@ -224,6 +224,13 @@ of the runs:
   which makes the ninth segment short (0.021 against 0.114 s) and its neighbours
   longer. The first task missed by both solvers, so ``sqp_ipopt`` misses it too (a
   strict expected failure).
+- Eighteenth pass, the same CPU: block 38000 on 89be63e, two processes, the first
+  shard's last 100 tasks judged backwards by a third (a scratch loop over ``_miss``)
+  to finish within the session. IPOPT no miss, the SQP 1: 38427 (14 segments,
+  velocity and jerk), a local optimum 1.85 % above from all 5 starts; IPOPT reaches
+  the optimum from 2 of 5, and its optimum, like 37392's, makes one segment short.
+  With more starts (``MORE_STARTS``) both solvers reach it, and ``sqp_ipopt`` with
+  them reaches the reference on every known-miss task.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
