@@ -33,30 +33,25 @@ import warnings
 from pathlib import Path
 
 from _timing import machine
+from bench_ipopt import PAPER_CASES
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 SOLVERS = ("ipopt", "sqp")
 #: The solvers ``--solvers`` may name; ``sqp_ipopt`` misses a task only where both miss.
 KNOWN_SOLVERS = (*SOLVERS, "sqp_ipopt")
+#: The default variants; the last is the test module's ``MORE_STARTS`` (added in main).
 DEFAULT_VARIANTS = {
     "rate64": {"n_rate_shapes": 64},
     "random5": {"n_random_starts": 5},
     "random8": {"n_random_starts": 8},
-    "rate64+random8": {"n_rate_shapes": 64, "n_random_starts": 8},
-}
-PAPER_CASES = {
-    "paper v10 t[0.05,0.1]": {},
-    "paper v10 t[0.01,0.1]": {"time_bounds_s": (0.01, 0.1)},
-    "paper v10 a400 t[0.05,0.1]": {"max_acceleration_rad_s2": 400.0},
-    "paper v10 a400 t[0.01,0.1]": {"max_acceleration_rad_s2": 400.0, "time_bounds_s": (0.01, 0.1)},
 }
 
 
-def parse_variants(texts) -> dict:
+def parse_variants(texts, more_starts: dict) -> dict:
     """``NAME=JSON`` strings as {name: options}; the defaults when none is given."""
     if not texts:
-        return dict(DEFAULT_VARIANTS)
+        return {**DEFAULT_VARIANTS, "rate64+random8": dict(more_starts)}
     variants = {}
     for text in texts:
         name, sep, options = text.partition("=")
@@ -150,10 +145,11 @@ def main() -> None:
         help="judge the known misses, time the policies, or both (the default)",
     )
     args = parser.parse_args()
-    variants = parse_variants(args.variant)
 
     warnings.simplefilter("ignore", RuntimeWarning)
     import test_never_miss_varied as varied
+
+    variants = parse_variants(args.variant, varied.MORE_STARTS)
 
     from delta_ocp.problem import paper_problem
     from delta_ocp.solvers.registry import solve

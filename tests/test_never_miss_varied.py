@@ -225,7 +225,7 @@ ninth, 38000, the SQP 1. History of the runs:
   longer. The first task missed by both solvers, so ``sqp_ipopt`` misses it too (a
   strict expected failure).
 - Eighteenth pass, the same CPU: block 38000 on 89be63e, two processes, the first
-  shard's last 100 tasks judged backwards by a third (a scratch loop over ``_miss``)
+  shard's last 108 tasks judged backwards by a third (a scratch loop over ``_miss``)
   to finish within the session. IPOPT no miss, the SQP 1: 38427 (14 segments,
   velocity and jerk), a local optimum 1.85 % above from all 5 starts; IPOPT reaches
   the optimum from 2 of 5, and its optimum, like 37392's, makes one segment short.
@@ -869,7 +869,7 @@ MORE_STARTS = {"n_rate_shapes": 64, "n_random_starts": 8}
 @pytest.mark.parametrize(("seed", "tie_of_range"), KNOWN_MISS_TASKS)
 def test_sqp_then_ipopt_with_more_starts_misses_none_of_the_known_misses(seed, tie_of_range):
     """With ``MORE_STARTS``, ``sqp_ipopt`` reaches the reference on every known-miss task,
-    37392 included (the README's advice where a miss costs more than 2-4x the time)."""
+    37392 included (the README's advice where a miss costs more than twice the time)."""
     problem = _judged(seed, tie_of_range).problem
     result = solve(problem, "sqp_ipopt", seed=seed, options=MORE_STARTS)
     miss = _answer_miss(seed, "sqp_ipopt", result, tie_of_range)
