@@ -1,4 +1,4 @@
-"""The ``delta-ocp`` command line: ``run``, ``sweep``, ``ik`` and ``check``.
+"""The ``delta-ocp`` command line: ``run``, ``sweep``, ``ik``, ``check`` and ``solvers``.
 
 Exit codes of ``run`` (one line on stderr for each but 0):
 
@@ -37,6 +37,7 @@ from delta_ocp.robot.point_kinematics import point_inverse_kinematics
 # that use them.
 from .config_fields import ConfigError, read_config_text
 from .robot_config import parse_robot
+from .solvers_cli import add_solvers_parser, command_solvers
 from .sweep_cli import add_sweep_parser, command_sweep
 
 if TYPE_CHECKING:
@@ -170,6 +171,7 @@ def _build_parser() -> argparse.ArgumentParser:
     check.add_argument(
         "-v", "--verbose", action="count", default=0, dest="verbose_sub", help=argparse.SUPPRESS
     )
+    add_solvers_parser(commands)
     return parser
 
 
@@ -397,6 +399,8 @@ def main(argv: list[str] | None = None) -> int:
             return command_sweep(args, argv)
         if args.command == "ik":
             return _command_ik(args)
+        if args.command == "solvers":
+            return command_solvers(args)
         return _command_check(args)
     except DeltaOCPError as exc:  # the package's input errors (ConfigError: below)
         return _error_line(exc, EXIT_BAD_INPUT)

@@ -40,8 +40,8 @@ class IPOPTOptions:
 
     Attributes
     ----------
-    starts : tuple of tuples, optional
-        Extra initial time vectors (e.g. a PSO result), clipped into the bounds.
+    starts : tuple of tuples, optional, extra initial time vectors (e.g. a PSO result),
+        clipped into the bounds
     n_scaled_samples : int, random shapes of the time vector (from the run's seed), each
         scaled exactly onto the rate limits; the cheapest certified one is the first
         start (0: none). When no start certifies, the old 1 + 3 starts on the
