@@ -1,4 +1,4 @@
-"""The ``delta-ocp`` command line: ``run``, ``sweep``, ``ik``, ``check`` and ``solvers``.
+"""The ``delta-ocp`` command line: ``run``, ``sweep``, ``plan``, ``ik``, ``check``, ``solvers``.
 
 Exit codes of ``run`` (one line on stderr for each but 0):
 
@@ -36,6 +36,7 @@ from delta_ocp.robot.point_kinematics import point_inverse_kinematics
 # of .config; the runner, the solvers, pandas and matplotlib are imported by the commands
 # that use them.
 from .config_fields import ConfigError, read_config_text
+from .plan_cli import add_plan_parser, command_plan
 from .robot_config import parse_robot
 from .solvers_cli import add_solvers_parser, command_solvers
 from .sweep_cli import add_sweep_parser, command_sweep
@@ -45,7 +46,7 @@ if TYPE_CHECKING:
 
     from .config import ExperimentConfig
 
-__all__ = ["default_config_text", "main", "resolve_config"]
+__all__ = ["default_config_text", "joint_range_line", "main", "resolve_config"]
 
 DEFAULT_CONFIG = "paper"
 #: The shipped configs: package data beside this module. A plain os.path, neither
@@ -143,6 +144,7 @@ def _build_parser() -> argparse.ArgumentParser:
     )
 
     add_sweep_parser(commands)
+    add_plan_parser(commands)
 
     ik = commands.add_parser("ik", help="joint angles (deg) of a Cartesian point (mm)")
     for axis in "XYZ":
@@ -341,7 +343,7 @@ def _check_text(case, problem, times) -> str:
             f"{limit_text}"
         )
     certificate = problem.certify(problem.spline(times), times)
-    lines.append(_joint_range_line(problem, certificate))
+    lines.append(joint_range_line(problem, certificate))
     violation = certificate.max_violation
     verdict = "feasible" if certificate.feasible else "INFEASIBLE"
     lines.append(
@@ -352,7 +354,7 @@ def _check_text(case, problem, times) -> str:
     return "\n".join(lines)
 
 
-def _joint_range_line(problem, certificate) -> str:
+def joint_range_line(problem, certificate) -> str:
     import numpy as np  # deferred: `ik` must not import NumPy
 
     low, high = np.degrees(certificate.min_angle_rad), np.degrees(certificate.max_angle_rad)
@@ -401,6 +403,8 @@ def main(argv: list[str] | None = None) -> int:
             return _command_ik(args)
         if args.command == "solvers":
             return command_solvers(args)
+        if args.command == "plan":
+            return command_plan(args)
         return _command_check(args)
     except DeltaOCPError as exc:  # the package's input errors (ConfigError: below)
         return _error_line(exc, EXIT_BAD_INPUT)
@@ -408,10 +412,9 @@ def main(argv: list[str] | None = None) -> int:
         from .runner import RunTerminated
 
         detail = f" ({exc})" if str(exc) else ""
-        print(
-            f"interrupted{detail}; finished rows are kept, rerun with --resume to complete",
-            file=sys.stderr,
-        )
+        resume = "; finished rows are kept, rerun with --resume to complete"
+        keeps_rows = args.command in ("run", "sweep")
+        print(f"interrupted{detail}{resume if keeps_rows else ''}", file=sys.stderr)
         return EXIT_TERMINATED if isinstance(exc, RunTerminated) else EXIT_INTERRUPTED
     except BrokenPipeError:  # e.g. piped into `head`: the reader has all it wants
         sys.stderr.close()

@@ -1,0 +1,163 @@
+"""`delta-ocp plan`: one solver's certified answer per case, as text or JSON lines.
+
+Checked against what does not come from the command: dense sampling of the planned
+spline, the paper's Table 3 pattern (t1 and t4 on the 0.05 s bound), the library call
+with the config entry's options, and a trivial solver that cannot be certified.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+import delta_ocp as dk
+from delta_ocp.result import RawSolution
+from delta_ocp.solvers import registry
+from delta_ocp.solvers.registry import SolverSpec
+from experiments.cli import main, resolve_config
+from experiments.plan_cli import EXIT_NOT_CERTIFIED
+
+
+def _plan(capsys, *argv):
+    code = main(["plan", *argv])
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def _records(out: str) -> list[dict]:
+    return [json.loads(line) for line in out.splitlines()]
+
+
+def test_the_paper_case_plan_is_feasible_and_on_the_limit_by_dense_sampling(capsys):
+    code, out, err = _plan(capsys, "--case", "paper-v10_t0.05", "--solver", "sqp", "--json")
+    assert code == 0 and err == ""
+    (record,) = _records(out)
+    assert record["certified"] and record["status"] == "success"
+    times = np.array(record["segment_times_s"])
+    # Table 3's pattern: the end segments sit on the 0.05 s lower bound.
+    assert times[0] == pytest.approx(0.05, abs=1e-12) and times[3] == pytest.approx(0.05, abs=1e-12)
+    assert record["total_time_s"] == pytest.approx(times.sum(), rel=1e-15)
+    spline = dk.fit_spline(dk.inverse_kinematics(dk.PAPER_KEY_POINTS_MM), times)
+    dense = float(np.max(np.abs(spline.sample(40001)["velocity_rad_s"])))
+    assert 10.0 * (1 - 1e-4) <= dense <= 10.0 * (1 + 1e-9)  # on the limit, never over it
+
+
+def test_json_gives_one_record_per_case_and_null_for_unlimited_orders(capsys):
+    code, out, _ = _plan(capsys, "smoke", "--solver", "sqp", "--json")
+    assert code == 0
+    records = _records(out)
+    config, _ = resolve_config("smoke")
+    assert [r["case"] for r in records] == [case.id for case in config.cases]
+    unlimited, limited = records  # v10, then v10a400
+    assert unlimited["acceleration_ratio"] is None and unlimited["jerk_ratio"] is None
+    assert 0.0 < limited["acceleration_ratio"] <= 1.0 + 1e-9
+    assert all(r["velocity_ratio"] <= 1.0 + 1e-9 and r["max_violation"] <= 1e-9 for r in records)
+
+
+def test_a_config_entry_brings_its_options(capsys):
+    """smoke.toml sets particles = 10, iterations = 20 for improved_pso."""
+    _, out, _ = _plan(capsys, "smoke", "--solver", "improved_pso", "--seed", "3", "--json")
+    config, _ = resolve_config("smoke")
+    problem = config.problem(config.cases[0])
+    small = dk.solve(problem, "improved_pso", seed=3, options={"particles": 10, "iterations": 20})
+    full = dk.solve(problem, "improved_pso", seed=3)
+    first = _records(out)[0]
+    assert first["total_time_s"] == small.fun
+    assert first["total_time_s"] != full.fun
+
+
+def test_the_text_names_the_spline_its_times_and_the_verdict(capsys):
+    code, out, _ = _plan(capsys, "smoke", "--solver", "sqp", "--case", "task0-v10a400")
+    assert code == 0
+    lines = out.splitlines()
+    assert lines[0].startswith("case task0-v10a400: sqp, seed 0: success in ")
+    assert lines[1].startswith("  4-3-3-4 spline, segment times (s): ")
+    assert "of the limit" in lines[2] and "(not limited)" in lines[2]  # a, not j
+    assert lines[3].endswith("inside") and "feasible" in lines[4]
+
+
+def test_a_motion_of_its_own_has_no_segment_times(capsys):
+    pytest.importorskip("ruckig")
+    code, text, _ = _plan(capsys, "smoke", "--solver", "ruckig", "--case", "task0-v10a400")
+    assert code == 0
+    assert "a motion of its own, duration" in text
+    code, out, _ = _plan(capsys, "smoke", "--solver", "ruckig", "--case", "task0-v10a400", "--json")
+    (record,) = _records(out)
+    assert record["segment_times_s"] is None and record["certified"]
+
+
+@dataclass(frozen=True)
+class _NoOptions:
+    """No options.
+
+    Attributes
+    ----------
+    """
+
+
+def _all_upper(problem, options, seed):
+    times = problem.upper_bounds_s
+    return RawSolution(trajectory=problem.spline(times), x=times, segment_times_s=times)
+
+
+@pytest.fixture
+def all_upper():
+    registry.register(SolverSpec("plan_all_upper", "upper bounds", _NoOptions, _all_upper))
+    yield
+    registry._registered.pop("plan_all_upper", None)
+
+
+SLOW_LIMIT_CONFIG = """
+name = "plan_test"
+[task]
+points_mm = [[-150, 0, 750], [-150, 0, 800], [0, 0, 850], [150, 0, 800], [150, 0, 750]]
+[limits]
+max_velocity_rad_s = {velocity}
+segment_time_bounds_s = [0.05, 0.1]
+[solvers.sqp]
+seeds = 1
+"""
+
+
+def test_an_answer_the_certificate_rejects_exits_3_and_says_so(all_upper, tmp_path, capsys):
+    path = tmp_path / "slow.toml"
+    # 0.1 s per segment peaks at 3.67 rad/s on this path (dense sampling): over 3, under 10.
+    path.write_text(SLOW_LIMIT_CONFIG.format(velocity=3.0))
+    code, out, _ = _plan(capsys, str(path), "--solver", "plan_all_upper")
+    assert code == EXIT_NOT_CERTIFIED
+    assert ": not_certified in " in out.splitlines()[0]
+    assert "INFEASIBLE" in out  # the certificate's verdict line
+    path.write_text(SLOW_LIMIT_CONFIG.format(velocity=10.0))
+    code, out, _ = _plan(capsys, str(path), "--solver", "plan_all_upper")
+    assert code == 0 and ": success in " in out
+
+
+@pytest.mark.parametrize(
+    ("argv", "named"),
+    [
+        (["--solver", "annealing"], "got 'annealing'"),
+        (["smoke", "--solver", "annealing"], "entry of the config (improved_pso, standard_pso"),
+        (["--seed", "-1"], "--seed must be an integer >= 0, got -1"),
+        (["--case", "nosuch"], "got 'nosuch'"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(argv, named, capsys):
+    code, out, err = _plan(capsys, *argv)
+    assert code == 2 and out == ""
+    assert err.count("\n") == 1 and named in err
+
+
+def test_a_missing_extra_is_bad_input_before_anything_is_solved(capsys):
+    spec = SolverSpec(
+        "plan_needs_peer", "peer", _NoOptions, _all_upper, requires=("no_such_xyz",), extra="peers"
+    )
+    registry.register(spec)
+    try:
+        code, out, err = _plan(capsys, "--solver", "plan_needs_peer")
+    finally:
+        registry._registered.pop("plan_needs_peer")
+    assert code == 2 and out == ""
+    assert 'pip install "delta-ocp[peers]"' in err
