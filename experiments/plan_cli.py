@@ -5,7 +5,10 @@ key points and limits? ``run`` answers it for cases × solvers × seeds into a r
 folder; ``plan`` solves each case (or ``--case``) once with one solver and prints the
 answer and its exact certificate (``--json``: one JSON object per case, one per line).
 ``--solver`` names a registered solver (its default options) or one of the config's
-``[solvers.*]`` entries (the options that entry sets).
+``[solvers.*]`` entries (the options that entry sets). ``--trajectory DIR`` also writes
+each certified motion, sampled at ``--rate-hz`` from its start to its exact end, to
+``DIR/<case>.csv``: joint angles and their first three derivatives (radians, seconds)
+and the effector's position (mm), one file per case, each written whole or not at all.
 
 Exit codes: 0 when every case has a certified answer; 3 when some case has none (its
 status printed: INFEASIBLE, NOT_CERTIFIED or SOLVER_ERROR); 2 for bad input, as
@@ -23,6 +26,10 @@ __all__ = ["EXIT_NOT_CERTIFIED", "add_plan_parser", "command_plan", "plan_record
 EXIT_NOT_CERTIFIED = 3
 #: Solved when ``--solver`` is not given: both certified solvers, the lower answer kept.
 DEFAULT_SOLVER = "sqp_ipopt"
+#: Samples per second of ``--trajectory``: a servo drive's usual position-loop rate.
+DEFAULT_RATE_HZ = 1000.0
+#: Highest ``--rate-hz`` accepted (a 1 s motion: a million rows).
+MAX_RATE_HZ = 1e6
 
 
 def add_plan_parser(commands) -> None:
@@ -45,6 +52,18 @@ def add_plan_parser(commands) -> None:
     plan.add_argument("--seed", type=int, default=0, help="the solver's seed (default 0)")
     plan.add_argument("--json", action="store_true", help="one JSON object per case and line")
     plan.add_argument(
+        "--trajectory",
+        metavar="DIR",
+        default=None,
+        help="also write each certified motion, sampled, to DIR/<case>.csv",
+    )
+    plan.add_argument(
+        "--rate-hz",
+        type=float,
+        default=DEFAULT_RATE_HZ,
+        help=f"sampling rate of --trajectory (default {DEFAULT_RATE_HZ:g} Hz)",
+    )
+    plan.add_argument(
         "-v", "--verbose", action="count", default=0, dest="verbose_sub", help=argparse.SUPPRESS
     )
 
@@ -60,17 +79,79 @@ def command_plan(args) -> int:
 
     if args.seed < 0:
         raise ConfigError(f"--seed must be an integer >= 0, got {args.seed}")
+    if not 0.0 < args.rate_hz <= MAX_RATE_HZ:  # False for NaN too
+        raise ConfigError(f"--rate-hz must be in (0, {MAX_RATE_HZ:g}] Hz, got {args.rate_hz:g}")
     config, _ = resolve_config(args.config)
     cases = [config.case(args.case)] if args.case else list(config.cases)
     solver, options = _solver_and_options(config, args.solver)
+    folder = _trajectory_folder(args.trajectory)
     certified = True
     for case in cases:
         problem = config.problem(case)
         result = solve(problem, solver, seed=args.seed, options=options)
         certified &= bool(result.success)
         record = plan_record(case.id, args.solver, result)
+        if folder is not None and result.success:
+            record["trajectory_csv"] = str(
+                write_motion_csv(folder, case.id, problem, result, args.rate_hz)
+            )
         print(json.dumps(record) if args.json else plan_text(record, problem, result), flush=True)
     return 0 if certified else EXIT_NOT_CERTIFIED
+
+
+def _trajectory_folder(spec: str | None):
+    """The checked ``--trajectory`` folder (created only when its first file is written)."""
+    if spec is None:
+        return None
+    from pathlib import Path
+
+    from .config_fields import ConfigError
+    from .runner import check_output_folder
+
+    if not spec.strip():
+        raise ConfigError(f"--trajectory must name a folder, got {spec!r}")
+    folder = Path(spec)
+    check_output_folder(folder, flag="--trajectory")
+    return folder
+
+
+def motion_samples(problem, trajectory, rate_hz: float):
+    """(column names, rows (M, 4 J + 4)) of ``trajectory`` every 1 / rate_hz s and at its end.
+
+    Columns: time_s; q<j>_rad, dq<j>_rad_s, ddq<j>_rad_s2, dddq<j>_rad_s3 per joint;
+    x_mm, y_mm, z_mm of the effector (forward kinematics of the angles).
+    """
+    import numpy as np
+
+    from delta_ocp.robot.kinematics import forward_kinematics
+
+    start, end = (float(t) for t in trajectory.breakpoints_s[[0, -1]])
+    count = int(np.floor((end - start) * rate_hz * (1 + 1e-12))) + 1
+    times = start + np.arange(count) / rate_hz
+    times = times[times < end]  # the exact end comes last, never twice
+    times = np.append(times, end)
+    derivatives = [trajectory.evaluate(times, order) for order in range(4)]
+    cartesian = forward_kinematics(derivatives[0], problem.geometry)
+    joints = range(1, trajectory.n_joints + 1)
+    names = ["time_s"]
+    for prefix, unit in (("q", "rad"), ("dq", "rad_s"), ("ddq", "rad_s2"), ("dddq", "rad_s3")):
+        names += [f"{prefix}{j}_{unit}" for j in joints]
+    names += ["x_mm", "y_mm", "z_mm"]
+    return names, np.column_stack([times, *derivatives, cartesian])
+
+
+def write_motion_csv(folder, case_id: str, problem, result, rate_hz: float):
+    """Write ``folder/<case_id>.csv`` whole (a temp file renamed); return its path."""
+    from .runner import create_folder
+    from .store import _replace
+
+    names, rows = motion_samples(problem, result.trajectory, rate_hz)
+    lines = [",".join(names)]
+    lines += [",".join(repr(float(value)) for value in row) for row in rows]
+    create_folder(folder, flag="--trajectory")
+    path = folder / f"{case_id}.csv"
+    _replace(path, "\n".join(lines) + "\n")
+    return path
 
 
 def _solver_and_options(config, name: str):
@@ -156,6 +237,8 @@ def plan_text(record: dict, problem, result) -> str:
     )
     if not result.success:
         lines.append(f"  {result.message}")
+    if "trajectory_csv" in record:
+        lines.append(f"  motion samples: {record['trajectory_csv']}")
     return "\n".join(lines)
 
 

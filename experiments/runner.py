@@ -44,6 +44,7 @@ __all__ = [
     "RunTerminated",
     "WorkerDied",
     "check_output_folder",
+    "create_folder",
     "execute_batch",
     "execute_run",
     "folder_lock",
@@ -276,12 +277,12 @@ def _exists(path: Path) -> bool:
     return os.path.exists(path)  # False, not an error, behind a folder we may not enter
 
 
-def check_output_folder(out_dir: Path) -> None:
-    """Raise ConfigError (naming ``--out``) unless ``out_dir`` can be a writable folder.
+def check_output_folder(out_dir: Path, flag: str = "--out") -> None:
+    """Raise ConfigError (naming ``flag``) unless ``out_dir`` can be a writable folder.
 
     Nothing is created: the folder and its parents are made only after every check.
     """
-    where = f"--out {str(out_dir)!r}"
+    where = f"{flag} {str(out_dir)!r}"
     if _exists(out_dir) and not out_dir.is_dir():
         raise ConfigError(f"{where} exists and is not a folder")
     resolved = out_dir.resolve()
@@ -295,12 +296,13 @@ def check_output_folder(out_dir: Path) -> None:
         raise ConfigError(f"{where}: the folder {str(existing)!r} is not writable")
 
 
-def _create_folder(out_dir: Path) -> None:
+def create_folder(out_dir: Path, flag: str = "--out") -> None:
+    """Make ``out_dir`` and its parents; ConfigError (naming ``flag``) if that fails."""
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigError(
-            f"--out {str(out_dir)!r}: cannot create the folder ({exc.strerror})"
+            f"{flag} {str(out_dir)!r}: cannot create the folder ({exc.strerror})"
         ) from None
 
 
@@ -431,7 +433,7 @@ def run_experiment(
     if resume:
         _check_resumable(config, out_dir)
         _load_resumable_journal(out_dir, columns, planned)
-    _create_folder(out_dir)
+    create_folder(out_dir)
     with folder_lock(out_dir):
         store = None
         try:

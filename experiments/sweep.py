@@ -41,9 +41,9 @@ from .executors import make_executor
 from .runner import (
     CONFIG_COPY,
     RunInterrupted,
-    _create_folder,
     _progress,
     check_output_folder,
+    create_folder,
     folder_lock,
     previous_config,
 )
@@ -307,7 +307,7 @@ def run_sweep(
     if resume:
         _resume_compatible(config, out_dir)
         _done_rows(config, out_dir, resume)
-    _create_folder(out_dir)
+    create_folder(out_dir)
     with folder_lock(out_dir):
         if resume:  # again under the lock
             _resume_compatible(config, out_dir)

@@ -161,3 +161,62 @@ def test_a_missing_extra_is_bad_input_before_anything_is_solved(capsys):
         registry._registered.pop("plan_needs_peer")
     assert code == 2 and out == ""
     assert 'pip install "delta-ocp[peers]"' in err
+
+
+def test_the_motion_samples_start_and_end_at_rest_on_the_key_points(tmp_path, capsys):
+    """Against the IK of the key points (joint columns) and the points themselves
+    (Cartesian columns), both independent of the sampling code."""
+    folder = tmp_path / "motions"
+    code, out, _ = _plan(
+        capsys,
+        "smoke",
+        "--solver",
+        "sqp",
+        "--trajectory",
+        str(folder),
+        "--rate-hz",
+        "500",
+        "--json",
+    )
+    assert code == 0
+    config, _ = resolve_config("smoke")
+    for record, case in zip(_records(out), config.cases, strict=True):
+        path = folder / f"{case.id}.csv"
+        assert record["trajectory_csv"] == str(path)
+        header, *lines = path.read_text().splitlines()
+        rows = np.array([[float(v) for v in line.split(",")] for line in lines])
+        names = header.split(",")
+        assert names[:4] == ["time_s", "q1_rad", "q2_rad", "q3_rad"] and names[-1] == "z_mm"
+        total = record["total_time_s"]
+        assert rows.shape == (int(np.floor(total * 500)) + 2, 16)  # every 2 ms, then the end
+        assert rows[0, 0] == 0.0 and rows[-1, 0] == pytest.approx(total, rel=1e-15)
+        assert np.allclose(np.diff(rows[:-1, 0]), 0.002, rtol=0, atol=1e-15)
+        problem = config.problem(case)
+        knots = dk.inverse_kinematics(problem.key_points_mm)
+        for row, point, knot in ((rows[0], 0, knots[0]), (rows[-1], -1, knots[-1])):
+            assert np.allclose(row[1:4], knot, rtol=0, atol=1e-12)
+            assert np.allclose(row[4:7], 0.0, rtol=0, atol=1e-9)  # at rest
+            assert np.allclose(row[13:16], problem.key_points_mm[point], rtol=0, atol=1e-9)
+        limit = problem.limits.max_velocity_rad_s
+        assert np.abs(rows[:, 4:7]).max() <= np.max(limit) * (1 + 1e-9)
+
+
+@pytest.mark.parametrize(
+    ("argv", "named"),
+    [
+        (["--rate-hz", "0"], "--rate-hz must be in (0, 1e+06] Hz, got 0"),
+        (["--rate-hz", "nan"], "--rate-hz must be in (0, 1e+06] Hz, got nan"),
+        (["--trajectory", ""], "--trajectory must name a folder, got ''"),
+    ],
+)
+def test_bad_trajectory_options_are_bad_input(argv, named, capsys):
+    code, out, err = _plan(capsys, "smoke", "--solver", "sqp", *argv)
+    assert code == 2 and out == "" and named in err
+
+
+def test_a_trajectory_path_that_is_a_file_writes_nothing(tmp_path, capsys):
+    taken = tmp_path / "taken"
+    taken.write_text("mine")
+    code, out, err = _plan(capsys, "smoke", "--solver", "sqp", "--trajectory", str(taken))
+    assert code == 2 and out == "" and "--trajectory" in err and "not a folder" in err
+    assert taken.read_text() == "mine" and sorted(p.name for p in tmp_path.iterdir()) == ["taken"]
