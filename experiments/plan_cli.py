@@ -8,7 +8,8 @@ answer and its exact certificate (``--json``: one JSON object per case, one per 
 ``[solvers.*]`` entries (the options that entry sets). ``--trajectory DIR`` also writes
 each certified motion, sampled at ``--rate-hz`` from its start to its exact end, to
 ``DIR/<case>.csv``: joint angles and their first three derivatives (radians, seconds)
-and the effector's position (mm), one file per case, each written whole or not at all.
+and the effector's position (mm), one file per case, each written whole or not at all;
+``--plots`` adds ``DIR/<case>.png``, the four joint quantities against their limits.
 
 Exit codes: 0 when every case has a certified answer; 3 when some case has none (its
 status printed: INFEASIBLE, NOT_CERTIFIED or SOLVER_ERROR); 2 for bad input, as
@@ -58,6 +59,11 @@ def add_plan_parser(commands) -> None:
         help="also write each certified motion, sampled, to DIR/<case>.csv",
     )
     plan.add_argument(
+        "--plots",
+        action="store_true",
+        help="with --trajectory: also DIR/<case>.png (angle, velocity, acceleration, jerk)",
+    )
+    plan.add_argument(
         "--rate-hz",
         type=float,
         default=DEFAULT_RATE_HZ,
@@ -84,6 +90,8 @@ def command_plan(args) -> int:
     config, _ = resolve_config(args.config)
     cases = [config.case(args.case)] if args.case else list(config.cases)
     solver, options = _solver_and_options(config, args.solver)
+    if args.plots and args.trajectory is None:
+        raise ConfigError("--plots needs --trajectory DIR, the folder it writes to")
     folder = _trajectory_folder(args.trajectory)
     certified = True
     for case in cases:
@@ -92,11 +100,25 @@ def command_plan(args) -> int:
         certified &= bool(result.success)
         record = plan_record(case.id, args.solver, result)
         if folder is not None and result.success:
-            record["trajectory_csv"] = str(
-                write_motion_csv(folder, case.id, problem, result, args.rate_hz)
-            )
+            record.update(_write_motion_files(folder, case.id, problem, result, args))
         print(json.dumps(record) if args.json else plan_text(record, problem, result), flush=True)
     return 0 if certified else EXIT_NOT_CERTIFIED
+
+
+def _write_motion_files(folder, case_id: str, problem, result, args) -> dict:
+    """Write the case's motion CSV (and figure, with ``--plots``); return their paths."""
+    written = {
+        "trajectory_csv": str(write_motion_csv(folder, case_id, problem, result, args.rate_hz))
+    }
+    if args.plots:
+        import matplotlib
+
+        from .motion_plot import write_motion_png
+
+        matplotlib.use("Agg")  # files only: no window, no display needed
+        title = f"{case_id}: {args.solver}, total {result.fun:.6f} s ({result.status.value})"
+        written["plot_png"] = str(write_motion_png(folder, case_id, problem, result, title))
+    return written
 
 
 def _trajectory_folder(spec: str | None):
@@ -239,6 +261,8 @@ def plan_text(record: dict, problem, result) -> str:
         lines.append(f"  {result.message}")
     if "trajectory_csv" in record:
         lines.append(f"  motion samples: {record['trajectory_csv']}")
+    if "plot_png" in record:
+        lines.append(f"  figure: {record['plot_png']}")
     return "\n".join(lines)
 
 

@@ -220,3 +220,36 @@ def test_a_trajectory_path_that_is_a_file_writes_nothing(tmp_path, capsys):
     code, out, err = _plan(capsys, "smoke", "--solver", "sqp", "--trajectory", str(taken))
     assert code == 2 and out == "" and "--trajectory" in err and "not a folder" in err
     assert taken.read_text() == "mine" and sorted(p.name for p in tmp_path.iterdir()) == ["taken"]
+
+
+def test_plots_draw_the_motion_against_the_config_limits(tmp_path, capsys):
+    from experiments.motion_plot import motion_figure
+
+    folder = tmp_path / "out"
+    argv = ["--case", "paper-v10_a400_t0.01", "--solver", "sqp", "--json"]
+    code, out, _ = _plan(capsys, *argv, "--trajectory", str(folder), "--plots")
+    assert code == 0
+    (record,) = _records(out)
+    png = folder / "paper-v10_a400_t0.01.png"
+    assert record["plot_png"] == str(png) and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    config, _ = resolve_config(None)
+    problem = config.problem(config.case("paper-v10_a400_t0.01"))
+    spline = problem.spline(np.array(record["segment_times_s"]))
+    figure = motion_figure(problem, spline, "test")
+    angle, velocity, acceleration, jerk = figure.axes
+
+    def dashed(ax):
+        return sorted(line.get_ydata()[0] for line in ax.lines if line.get_linestyle() == "--")
+
+    assert dashed(angle) == pytest.approx([-40.0, 80.0])  # Table 1's joint range, deg
+    assert dashed(velocity) == [-10.0, 10.0] and dashed(acceleration) == [-400.0, 400.0]
+    assert dashed(jerk) == []  # not limited
+    assert velocity.get_xlim() == pytest.approx((0.0, record["total_time_s"]))
+    curve = velocity.lines[0].get_ydata()  # joint 1, dense: on the limit, never over it
+    assert np.abs(curve).max() <= 10.0 * (1 + 1e-9)
+    figure.clf()
+
+
+def test_plots_need_a_trajectory_folder(capsys):
+    code, out, err = _plan(capsys, "smoke", "--solver", "sqp", "--plots")
+    assert code == 2 and out == "" and "--plots needs --trajectory DIR" in err
