@@ -137,42 +137,18 @@ def _trajectory_folder(spec: str | None):
     return folder
 
 
-def motion_samples(problem, trajectory, rate_hz: float):
-    """(column names, rows (M, 4 J + 4)) of ``trajectory`` every 1 / rate_hz s and at its end.
-
-    Columns: time_s; q<j>_rad, dq<j>_rad_s, ddq<j>_rad_s2, dddq<j>_rad_s3 per joint;
-    x_mm, y_mm, z_mm of the effector (forward kinematics of the angles).
-    """
-    import numpy as np
-
-    from delta_ocp.robot.kinematics import forward_kinematics
-
-    start, end = (float(t) for t in trajectory.breakpoints_s[[0, -1]])
-    count = int(np.floor((end - start) * rate_hz * (1 + 1e-12))) + 1
-    times = start + np.arange(count) / rate_hz
-    times = times[times < end]  # the exact end comes last, never twice
-    times = np.append(times, end)
-    derivatives = [trajectory.evaluate(times, order) for order in range(4)]
-    cartesian = forward_kinematics(derivatives[0], problem.geometry)
-    joints = range(1, trajectory.n_joints + 1)
-    names = ["time_s"]
-    for prefix, unit in (("q", "rad"), ("dq", "rad_s"), ("ddq", "rad_s2"), ("dddq", "rad_s3")):
-        names += [f"{prefix}{j}_{unit}" for j in joints]
-    names += ["x_mm", "y_mm", "z_mm"]
-    return names, np.column_stack([times, *derivatives, cartesian])
-
-
 def write_motion_csv(folder, case_id: str, problem, result, rate_hz: float):
-    """Write ``folder/<case_id>.csv`` whole (a temp file renamed); return its path."""
+    """Write ``folder/<case_id>.csv`` (:mod:`.motion_csv`); return its path."""
+    from .config_fields import ConfigError
+    from .motion_csv import write_motion_csv as write_samples
     from .runner import create_folder
-    from .store import _replace
 
-    names, rows = motion_samples(problem, result.trajectory, rate_hz)
-    lines = [",".join(names)]
-    lines += [",".join(repr(float(value)) for value in row) for row in rows]
     create_folder(folder, flag="--trajectory")
     path = folder / f"{case_id}.csv"
-    _replace(path, "\n".join(lines) + "\n")
+    try:
+        write_samples(path, result.trajectory, problem.geometry, rate_hz)
+    except ValueError as exc:
+        raise ConfigError(f"--rate-hz for case {case_id}: {exc}") from None
     return path
 
 

@@ -253,3 +253,51 @@ def test_plots_draw_the_motion_against_the_config_limits(tmp_path, capsys):
 def test_plots_need_a_trajectory_folder(capsys):
     code, out, err = _plan(capsys, "smoke", "--solver", "sqp", "--plots")
     assert code == 2 and out == "" and "--plots needs --trajectory DIR" in err
+
+
+@pytest.mark.parametrize(
+    ("start", "end", "rate"),
+    [
+        (0.0, 0.263, 1000.0),
+        (0.0, 0.25, 1000.0),
+        (0.1, 0.3, 3.0),
+        (0.0, 1e-4, 1000.0),
+        (2.5, 2.6, 7.3),
+    ],
+)
+def test_the_sample_grid_is_every_time_before_the_end(start, end, rate):
+    from experiments.motion_csv import grid_points
+
+    brute = 0
+    while start + brute / rate < end:  # counted one by one, as the definition says
+        brute += 1
+    assert grid_points(start, end, rate) == brute
+
+
+def test_chunks_give_the_same_file_and_a_cap_leaves_none(tmp_path, monkeypatch):
+    from experiments import motion_csv
+
+    problem = dk.paper_problem()
+    spline = problem.spline(np.array([0.05, 0.0873, 0.0758, 0.05]))
+    whole, chunked = tmp_path / "whole.csv", tmp_path / "chunked.csv"
+    rows = motion_csv.write_motion_csv(whole, spline, problem.geometry, 2000.0)
+    monkeypatch.setattr(motion_csv, "CHUNK_ROWS", 7)
+    assert motion_csv.write_motion_csv(chunked, spline, problem.geometry, 2000.0) == rows
+    assert chunked.read_bytes() == whole.read_bytes()
+    assert rows == int(0.2631 * 2000) + 2  # 0, 0.5 ms, ..., 263 ms, then the end
+    assert len(whole.read_text().splitlines()) == rows + 1  # and the header
+    monkeypatch.setattr(motion_csv, "MAX_ROWS", rows - 1)
+    with pytest.raises(ValueError, match=f"{rows} rows at 2000 Hz"):
+        motion_csv.write_motion_csv(tmp_path / "capped.csv", spline, problem.geometry, 2000.0)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["chunked.csv", "whole.csv"]
+
+
+def test_a_motion_over_the_row_cap_is_one_line_and_exit_2(tmp_path, monkeypatch, capsys):
+    from experiments import motion_csv
+
+    monkeypatch.setattr(motion_csv, "MAX_ROWS", 100)
+    code, _, err = _plan(
+        capsys, "smoke", "--solver", "sqp", "--case", "task0-v10", "--trajectory", str(tmp_path)
+    )
+    assert code == 2 and err.startswith("error: --rate-hz for case task0-v10: ")
+    assert err.count("\n") == 1 and list(tmp_path.iterdir()) == []
