@@ -11,15 +11,14 @@ temp file renamed onto the name at the end: the file is whole or absent.
 
 from __future__ import annotations
 
-import contextlib
 import math
-import os
-import secrets
 from pathlib import Path
 
 import numpy as np
 
 from delta_ocp.robot.kinematics import forward_kinematics
+
+from .store import replacing
 
 __all__ = ["MAX_ROWS", "column_names", "grid_points", "write_motion_csv"]
 
@@ -61,22 +60,13 @@ def write_motion_csv(path: Path, trajectory, geometry, rate_hz: float) -> int:
         raise ValueError(
             f"{grid + 1} rows at {rate_hz:g} Hz for a {end - start:g} s motion; at most {MAX_ROWS}"
         )
-    temp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
-    try:
-        with open(temp, "x", encoding="utf-8", newline="") as handle:
-            handle.write(",".join(column_names(trajectory.n_joints)) + "\n")
-            for first in range(0, grid, CHUNK_ROWS):
-                times = start + np.arange(first, min(first + CHUNK_ROWS, grid)) / rate_hz
-                if first + CHUNK_ROWS >= grid:
-                    times = np.append(times, end)
-                np.savetxt(handle, _rows(trajectory, geometry, times), fmt="%.17g", delimiter=",")
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(temp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(temp)
-        raise
+    with replacing(path) as handle:
+        handle.write(",".join(column_names(trajectory.n_joints)) + "\n")
+        for first in range(0, grid, CHUNK_ROWS):
+            times = start + np.arange(first, min(first + CHUNK_ROWS, grid)) / rate_hz
+            if first + CHUNK_ROWS >= grid:
+                times = np.append(times, end)
+            np.savetxt(handle, _rows(trajectory, geometry, times), fmt="%.17g", delimiter=",")
     return grid + 1
 
 

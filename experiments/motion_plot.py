@@ -8,9 +8,6 @@ dotted grey.
 
 from __future__ import annotations
 
-import contextlib
-import os
-import secrets
 from pathlib import Path
 
 import numpy as np
@@ -76,16 +73,13 @@ def write_motion_png(folder: Path, case_id: str, problem, result, title: str) ->
     """Write ``folder/<case_id>.png`` whole (a temp file renamed); return its path."""
     import matplotlib.pyplot as plt
 
+    from .store import replacing
+
     figure = motion_figure(problem, result.trajectory, title)
     path = folder / f"{case_id}.png"
-    temp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
     try:
-        figure.savefig(temp, dpi=110, format="png")
-        os.replace(temp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(temp)
-        raise
+        with replacing(path, binary=True) as handle:
+            figure.savefig(handle, dpi=110, format="png")
     finally:
         plt.close(figure)
     return path

@@ -47,6 +47,7 @@ __all__ = [
     "load_journal",
     "read_histories",
     "read_runs",
+    "replacing",
 ]
 
 RUNS_FILE = "runs.csv"
@@ -209,14 +210,22 @@ def _fsync_folder(folder: Path) -> None:
             os.close(descriptor)
 
 
-def _replace(path: Path, text: str) -> None:
+@contextlib.contextmanager
+def replacing(path: Path, *, binary: bool = False):
+    """Yield a new file that replaces ``path`` whole when the block ends without error.
+
+    It is a unique temp file beside ``path``, fsync'ed and renamed onto it at the end
+    (and the folder fsync'ed); on an error or an interrupt it is removed and ``path``
+    is left as it was.
+    """
     # A unique temp name: two writers (should the folder lock be bypassed) never share one.
     # os.open with 0o666, not mkstemp: the file gets the umask's permissions, not 0600.
     temp = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
     descriptor = os.open(temp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+    text_mode = {} if binary else {"encoding": "utf-8", "newline": ""}
     try:
-        with open(descriptor, "w", encoding="utf-8", newline="") as handle:
-            handle.write(text)
+        with open(descriptor, "wb" if binary else "w", **text_mode) as handle:
+            yield handle
             handle.flush()
             os.fsync(handle.fileno())
         os.replace(temp, path)
@@ -225,6 +234,11 @@ def _replace(path: Path, text: str) -> None:
             os.unlink(temp)
         raise
     _fsync_folder(path.parent)
+
+
+def _replace(path: Path, text: str) -> None:
+    with replacing(path) as handle:
+        handle.write(text)
 
 
 class RunStore:
