@@ -39,20 +39,21 @@ of the limits, above it there (``floor_judgement``): near a degenerate or
 ill-conditioned constraint the reference's 1e-9 of tolerance alone can be worth more
 than 1e-7 of time.
 
-``pytest -m slow -k varied_tasks_1000`` runs nine blocks of 1,000 tasks (seeds
-30000-38999; ``-k "varied_tasks_1000 and 31000"`` one of them);
+``pytest -m slow -k varied_tasks_1000`` runs ten blocks of 1,000 tasks (seeds
+30000-39999; ``-k "varied_tasks_1000 and 31000"`` one of them);
 ``-k cpu_tied_varied`` judges only each block's CPU-tied tasks (``CPU_TIE``: those whose
 generation hangs on the CPU's rounding), to judge the blocks again on a new CPU;
 ``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
 ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
-**In 9,000 tasks IPOPT missed 4 and the SQP 10, both on one task (37392)** (each block
+**In 10,000 tasks IPOPT missed 5 and the SQP 13, both on one task (37392)** (each block
 as the CPU that judged it builds it; the CPU-tied tasks of the first four judged again
 on the sixth block's CPU add one SQP miss; on the fifteenth pass's CPU that task was
 missed by both until IPOPT's fallback starts). The seventh block, 36000, had one SQP
 miss, since fixed: in 7,000 tasks IPOPT 3, the SQP 6, never both on one task; the
 eighth, 37000, added IPOPT 1 and the SQP 3, one task of them missed by both; the
-ninth, 38000, the SQP 1. History of the runs:
+ninth, 38000, the SQP 1; the tenth, 39000, IPOPT 1 and the SQP 3, and on one of its
+tasks (39127, ``REFERENCE_BEATEN``) the reference itself is beaten. History of the runs:
 
 - First run (the loose solves then the SQP's, so a few tasks differ): 10 misses, the
   SQP 8 and IPOPT 4. 32 of its tasks had a key point on the joint range's end (within
@@ -231,6 +232,19 @@ ninth, 38000, the SQP 1. History of the runs:
   the optimum from 2 of 5, and its optimum, like 37392's, makes one segment short.
   With more starts (``MORE_STARTS``) both solvers reach it, and ``sqp_ipopt`` with
   them reaches the reference on every known-miss task.
+- Nineteenth pass, the same CPU: block 39000 on de6e269 (the judged code; the pass
+  changed none of it), two processes from a git worktree, each shard's last tasks
+  judged backwards by a third and a fourth process (scratch loops over ``_miss``) to
+  finish within the session. IPOPT 1 miss, the SQP 3: IPOPT's 39543 (8 segments, all
+  three rates: every start, the old path's too, stops at the 300-iteration cap, so
+  nothing is certified; the SQP reaches the reference, and IPOPT does with
+  ``MORE_STARTS``); the SQP's 39127 (9 segments, velocity and jerk, 0.066 % above),
+  39303 and 39373 (12 segments, all three rates, 0.75 % and 1.1 % above), local optima
+  from every start, which IPOPT leaves from 1 or 2 of its starts (``MORE_STARTS`` does
+  not help the SQP there). ``sqp_ipopt`` reaches the reference on all four. On 39127
+  IPOPT's first-order exchange (``slot_correction=False``) certifies a point 3.8e-4
+  below the reference from every start, a basin the default exchange, the SQP and the
+  reference's searches all miss (``REFERENCE_BEATEN``).
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
@@ -653,9 +667,9 @@ def test_every_kind_of_constraint_binds_in_the_default_tasks():
 #: First seeds of the slow run's blocks of 1,000 tasks: the seventh pass ran the first,
 #: the eighth the second and third, the tenth and eleventh passes the fourth, the
 #: twelfth the fifth, the thirteenth the sixth, the fourteenth the seventh, the
-#: seventeenth the eighth, the eighteenth the ninth (``-k "varied_tasks_1000 and 31000"``
-#: runs one block alone).
-SLOW_BLOCKS = (30_000, 31_000, 32_000, 33_000, 34_000, 35_000, 36_000, 37_000, 38_000)
+#: seventeenth the eighth, the eighteenth the ninth, the nineteenth the tenth
+#: (``-k "varied_tasks_1000 and 31000"`` runs one block alone).
+SLOW_BLOCKS = (30_000, 31_000, 32_000, 33_000, 34_000, 35_000, 36_000, 37_000, 38_000, 39_000)
 
 
 @pytest.mark.slow
@@ -732,6 +746,10 @@ KNOWN_MISSES = {
     (37_392, "sqp"): "a local optimum 0.39 % above from all 5 starts (1 of 8 random finds it)",
     (37_392, "ipopt"): "a local optimum 0.39 % above from all 5 starts (and 8 random ones)",
     (38_427, "sqp"): "a local optimum 1.8 % above from all 5 starts (IPOPT: from 2 of 5)",
+    (39_127, "sqp"): "a local optimum 0.066 % above from all 4 starts (IPOPT: from 2)",
+    (39_303, "sqp"): "a local optimum 0.75 % above from all 5 starts (IPOPT: from 1 of 5)",
+    (39_373, "sqp"): "a local optimum 1.1 % above from all 5 starts (IPOPT: from 2 of 5)",
+    (39_543, "ipopt"): "every start stops at the 300-iteration cap, nothing certified",
 }
 
 
@@ -795,6 +813,7 @@ CPU_TIED_MISSES = {
 #: (``RESTORED_RUNS``), and so is the fifteenth pass's 36622 (``FALLBACK_RUNS``).
 SLOW_KNOWN_MISS_TASKS = frozenset(
     {33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984, 37_154, 37_165, 37_392, 38_427}
+    | {39_127, 39_303, 39_373, 39_543}
 )
 
 
@@ -861,7 +880,8 @@ def test_sqp_then_ipopt_misses_none_of_the_known_misses(seed, tie_of_range):
 #: A start policy with more starts than the default's (the cheapest of 64 rate shapes
 #: and eight random starts instead of three; ``benchmarks/bench_known_miss_starts.py``,
 #: issue 12's eighteenth pass): on the known-miss tasks it fixes seven of the SQP's
-#: eleven misses and two of IPOPT's four, 37392 among them, and never the same task's two.
+#: eleven misses and two of IPOPT's four, 37392 among them, and never the same task's two;
+#: of block 39000's four (nineteenth pass) IPOPT's 39543, none of the SQP's.
 MORE_STARTS = {"n_rate_shapes": 64, "n_random_starts": 8}
 
 
@@ -874,6 +894,36 @@ def test_sqp_then_ipopt_with_more_starts_misses_none_of_the_known_misses(seed, t
     result = solve(problem, "sqp_ipopt", seed=seed, options=MORE_STARTS)
     miss = _answer_miss(seed, "sqp_ipopt", result, tie_of_range)
     assert miss is None, miss
+
+
+#: Task 39127 (block 39000, nineteenth pass; 9 segments, velocity and jerk): the
+#: reference itself is beaten. IPOPT's first-order exchange (``slot_correction=False``)
+#: certifies 0.934506 s from every default start, 3.8e-4 below the reference, which the
+#: default IPOPT (corrected slots: two starts end at 0.934865 s, two report the
+#: relaxation infeasible), the SQP (from all four starts above) and the reference's
+#: searches (the same exchange) all miss: two local optima 3.6e-4 s apart, a thin
+#: infeasible ridge between them (up to 5.9e-6 of the limits on the straight line).
+#: So the judgement is only as good as the reference's search, which shares the
+#: default's exchange; the block counts 39127 as the SQP's miss alone.
+REFERENCE_BEATEN = 39_127
+
+
+@pytest.mark.slow
+def test_the_first_order_exchange_beats_the_reference_on_39127():
+    judged = _judged(REFERENCE_BEATEN)
+    problem = judged.problem
+    first_order = solve(problem, "ipopt", seed=REFERENCE_BEATEN, options={"slot_correction": False})
+    assert first_order.success and _certified_independently(problem, first_order.x)
+    assert first_order.fun < judged.reference * (1.0 - 1e-4)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="a basin 3.8e-4 above")
+def test_the_default_ipopt_reaches_the_first_order_optimum_of_39127():
+    problem = _judged(REFERENCE_BEATEN).problem
+    best = solve(problem, "ipopt", seed=REFERENCE_BEATEN, options={"slot_correction": False})
+    default = _judged(REFERENCE_BEATEN).results["ipopt"]
+    assert default.success and default.fun <= best.fun * (1.0 + RELATIVE)
 
 
 #: Tasks IPOPT missed with a key point on the joint range's end, whose generation the
