@@ -108,7 +108,7 @@ def command_plan(args) -> int:
 def _write_motion_files(folder, case_id: str, problem, result, args) -> dict:
     """Write the case's motion CSV (and figure, with ``--plots``); return their paths."""
     written = {
-        "trajectory_csv": str(write_motion_csv(folder, case_id, problem, result, args.rate_hz))
+        "trajectory_csv": str(_write_case_csv(folder, case_id, problem, result, args.rate_hz))
     }
     if args.plots:
         import matplotlib
@@ -137,16 +137,16 @@ def _trajectory_folder(spec: str | None):
     return folder
 
 
-def write_motion_csv(folder, case_id: str, problem, result, rate_hz: float):
+def _write_case_csv(folder, case_id: str, problem, result, rate_hz: float):
     """Write ``folder/<case_id>.csv`` (:mod:`.motion_csv`); return its path."""
     from .config_fields import ConfigError
-    from .motion_csv import write_motion_csv as write_samples
+    from .motion_csv import write_motion_csv
     from .runner import create_folder
 
     create_folder(folder, flag="--trajectory")
     path = folder / f"{case_id}.csv"
     try:
-        write_samples(path, result.trajectory, problem.geometry, rate_hz)
+        write_motion_csv(path, result.trajectory, problem.geometry, rate_hz)
     except ValueError as exc:
         raise ConfigError(f"--rate-hz for case {case_id}: {exc}") from None
     return path
@@ -155,10 +155,15 @@ def write_motion_csv(folder, case_id: str, problem, result, rate_hz: float):
 def _solver_and_options(config, name: str):
     """(registry name, options) of ``--solver``: a config entry's, else the registry's defaults.
 
-    Raises ConfigError naming both kinds of choice, and SolverUnavailableError (bad input
-    too) when the solver's extra is not installed, before anything is solved.
+    Raises ConfigError, before anything is solved: naming both kinds of choice for an
+    unknown name, or with the registry's install hint when the solver's extra is missing.
     """
-    from delta_ocp.solvers.registry import registered_names, solver_spec
+    from delta_ocp.solvers.registry import (
+        SolverUnavailableError,
+        available_options,
+        registered_names,
+        solver_spec,
+    )
 
     from .config_fields import ConfigError
 
@@ -172,11 +177,10 @@ def _solver_and_options(config, name: str):
             f"--solver must be a registered solver ({', '.join(registered_names())}) or an "
             f"entry of the config ({', '.join(entries)}), got {name!r}"
         )
-    spec = solver_spec(solver)
-    missing = spec.missing_dependency()
-    if missing:
-        raise ConfigError(f"--solver {name}: {missing}")
-    return solver, spec.options(options)
+    try:
+        return solver, available_options(solver_spec(solver), options)
+    except SolverUnavailableError as exc:
+        raise ConfigError(f"--solver {name}: {exc}") from None
 
 
 def plan_record(case_id: str, solver_entry: str, result) -> dict:

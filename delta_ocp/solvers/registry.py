@@ -31,6 +31,7 @@ __all__ = [
     "BUILTIN_SOLVERS",
     "SolverSpec",
     "SolverUnavailableError",
+    "available_options",
     "register",
     "registered_names",
     "solve",
@@ -142,7 +143,7 @@ def __getattr__(name: str):
 SOLVER_FAILURES = (ArithmeticError, RuntimeError, ValueError, np.linalg.LinAlgError)
 
 
-def _available_options(spec: SolverSpec, options):
+def available_options(spec: SolverSpec, options):
     """The validated options of ``spec``; SolverUnavailableError if its extra is missing."""
     missing = spec.missing_dependency()
     if missing:
@@ -161,7 +162,7 @@ def solve(
     while solving gives a result with status SOLVER_ERROR, never an exception.
     """
     spec = solver_spec(solver)
-    validated = _available_options(spec, options)
+    validated = available_options(spec, options)
     start = time.perf_counter()
     try:
         raw = spec.solve(problem, validated, seed)
@@ -185,7 +186,7 @@ def solve_seeds(
     seeds = list(seeds)
     if spec.solve_seeds is None:
         return [solve(problem, solver, seed=seed, options=options) for seed in seeds]
-    validated = _available_options(spec, options)
+    validated = available_options(spec, options)
     start = time.perf_counter()
     try:
         raws = spec.solve_seeds(problem, validated, seeds)
