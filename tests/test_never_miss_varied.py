@@ -46,14 +46,15 @@ generation hangs on the CPU's rounding), to judge the blocks again on a new CPU;
 ``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
 ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
-**In 10,000 tasks IPOPT missed 5 and the SQP 13, both on one task (37392)** (each block
+**In 10,000 tasks IPOPT missed 4 and the SQP 13, both on one task (37392)** (each block
 as the CPU that judged it builds it; the CPU-tied tasks of the first four judged again
 on the sixth block's CPU add one SQP miss; on the fifteenth pass's CPU that task was
 missed by both until IPOPT's fallback starts). The seventh block, 36000, had one SQP
 miss, since fixed: in 7,000 tasks IPOPT 3, the SQP 6, never both on one task; the
 eighth, 37000, added IPOPT 1 and the SQP 3, one task of them missed by both; the
-ninth, 38000, the SQP 1; the tenth, 39000, IPOPT 1 and the SQP 3, and on one of its
-tasks (39127, ``REFERENCE_BEATEN``) the reference itself is beaten. History of the runs:
+ninth, 38000, the SQP 1; the tenth, 39000, IPOPT 1 (since fixed by its fallback
+starts, ``IPOPT_FALLBACK_RUNS``) and the SQP 3, and on one of its tasks (39127,
+``REFERENCE_BEATEN``) the reference itself is beaten. History of the runs:
 
 - First run (the loose solves then the SQP's, so a few tasks differ): 10 misses, the
   SQP 8 and IPOPT 4. 32 of its tasks had a key point on the joint range's end (within
@@ -245,6 +246,13 @@ tasks (39127, ``REFERENCE_BEATEN``) the reference itself is beaten. History of t
   IPOPT's first-order exchange (``slot_correction=False``) certifies a point 3.8e-4
   below the reference from every start, a basin the default exchange, the SQP and the
   reference's searches all miss (``REFERENCE_BEATEN``).
+- Twentieth pass, the same CPU: IPOPT's fallback starts now also run when nothing is
+  certified and the verdict is not INFEASIBLE (``segment_nlp/solve.py``,
+  ``_wants_fallback_starts``); on 39543, 2 of the 8 certify the reference's optimum, so
+  it left ``KNOWN_MISSES`` for ``IPOPT_FALLBACK_RUNS``. The rule only adds candidates
+  where the answer was not certified, so no other judged outcome of the blocks moves:
+  such an answer was either a known miss (39543 alone) or on a task that no search
+  solves.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
@@ -749,7 +757,6 @@ KNOWN_MISSES = {
     (39_127, "sqp"): "a local optimum 0.066 % above from all 4 starts (IPOPT: from 2)",
     (39_303, "sqp"): "a local optimum 0.75 % above from all 5 starts (IPOPT: from 1 of 5)",
     (39_373, "sqp"): "a local optimum 1.1 % above from all 5 starts (IPOPT: from 2 of 5)",
-    (39_543, "ipopt"): "every start stops at the 300-iteration cap, nothing certified",
 }
 
 
@@ -776,6 +783,9 @@ CPU = _cpu_name()
 #: known misses and the restored tasks were judged again (``-k "known_misses or
 #: restored"``) and block 36000 from task 36497 on.
 ZEN5 = "AuthenticAMD 26 2"
+#: The seventeenth to twentieth passes' CPU, an AMD EPYC of family 25, model 1 (Zen 3),
+#: on which blocks 37000 to 39000 were judged.
+ZEN3 = "AuthenticAMD 25 1"
 #: Known misses that are not misses on some CPUs: on ZEN5 IPOPT reaches 34629's better
 #: optimum.
 NOT_MISSED_ON = {(34_629, "ipopt"): {ZEN5}}
@@ -813,7 +823,7 @@ CPU_TIED_MISSES = {
 #: (``RESTORED_RUNS``), and so is the fifteenth pass's 36622 (``FALLBACK_RUNS``).
 SLOW_KNOWN_MISS_TASKS = frozenset(
     {33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984, 37_154, 37_165, 37_392, 38_427}
-    | {39_127, 39_303, 39_373, 39_543}
+    | {39_127, 39_303, 39_373}
 )
 
 
@@ -1077,15 +1087,20 @@ def test_a_task_that_no_default_start_certifies_is_solved_from_the_fallback(seed
 #: above the reference, and both solvers missed. Since the sixteenth pass IPOPT adds
 #: the fallback starts when a point is certified but none by a run it solved
 #: (``segment_nlp/solve.py``); 2 of the 8 reach the reference. On the block's CPU a
-#: default start solves, so they do not run there.
-IPOPT_FALLBACK_RUNS = ((33_580, TIE_OF_RANGE),)
+#: default start solves, so they do not run there. 39543 (block 39000, ZEN3, nineteenth
+#: pass): every start of both paths stopped at the iteration cap or reported its
+#: relaxation infeasible, nothing was certified, and IPOPT answered NOT_CERTIFIED on a
+#: feasible task; since the twentieth pass the fallback starts run there too (the
+#: verdict was not INFEASIBLE), and 2 of the 8 certify the reference's optimum.
+#: Each entry: seed, tie rule, the CPU on which the default starts fail.
+IPOPT_FALLBACK_RUNS = ((33_580, TIE_OF_RANGE, ZEN5), (39_543, 0.0, ZEN3))
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("seed", "tie_of_range"), IPOPT_FALLBACK_RUNS)
-def test_a_task_where_no_ipopt_run_solves_is_solved_from_the_fallback(seed, tie_of_range):
+@pytest.mark.parametrize(("seed", "tie_of_range", "found_on"), IPOPT_FALLBACK_RUNS)
+def test_a_task_where_no_ipopt_run_solves_is_solved_from_the_fallback(seed, tie_of_range, found_on):
     judged = _judged(seed, tie_of_range)
-    if CPU == ZEN5:  # where it was found
+    if CPU == found_on:  # where the default starts fail
         assert judged.results["ipopt"].info["fallback_starts"] > 0
     assert _solver_miss(seed, "ipopt", tie_of_range) is None
 

@@ -480,6 +480,58 @@ def test_the_fallback_starts_run_when_only_a_start_point_certifies(monkeypatch):
     assert result.fun == pytest.approx(default.fun, rel=1e-9)
 
 
+def _capped_uncertified_first_runs(monkeypatch, n_capped: int, infeasible: bool) -> list:
+    """Make IPOPT's first ``n_capped`` runs end uncertified at the iteration cap (or, with
+    ``infeasible``, reporting the relaxation infeasible) and no start point pass the
+    checker, as on varied task 39543; later runs are real. Returns the starts run."""
+    from dataclasses import replace
+
+    import delta_ocp.solvers.segment_nlp.solve as nlp_solve
+
+    real, started = nlp_solve._run_start, []
+
+    def run_start(problem, nlps, start_s, options):
+        started.append(np.array(start_s, dtype=float))
+        outcome = real(problem, nlps, start_s, options)
+        if len(started) > n_capped:
+            return outcome
+        status = "Infeasible_Problem_Detected" if infeasible else "Maximum_Iterations_Exceeded"
+        best = replace(outcome.best, certified=False, violation=1.0)
+        return replace(outcome, best=best, return_status=status, relaxation_infeasible=infeasible)
+
+    monkeypatch.setattr(nlp_solve, "_run_start", run_start)
+    monkeypatch.setattr(nlp_solve, "_start_point_outcomes", lambda *args: [])
+    return started
+
+
+def test_the_fallback_starts_run_when_nothing_certifies_and_a_run_was_capped(monkeypatch):
+    # Every run of both paths stops at the iteration cap and no start point certifies:
+    # the task is not shown infeasible, so the eight fallback starts run and reach the
+    # optimum the real default reaches (varied task 39543 was NOT_CERTIFIED so).
+    problem = paper_problem(time_bounds_s=(0.01, 0.1))
+    default = solve_ipopt(problem, seed=3)
+    started = _capped_uncertified_first_runs(monkeypatch, 5 + 4, infeasible=False)
+    without = solve_ipopt(problem, seed=3, n_fallback_starts=0)
+    assert without.status is SolverStatus.NOT_CERTIFIED and len(started) == 5 + 4
+    started.clear()
+    result = solve_ipopt(problem, seed=3)
+    assert len(started) == 5 + 4 + 8 and result.info["fallback_starts"] == 8
+    _assert_certified(problem, result)
+    assert result.fun == pytest.approx(default.fun, rel=1e-9)
+    expected = np.random.default_rng([3, 3]).uniform(0.01, 0.1, size=(8, 4))
+    np.testing.assert_array_equal(np.array(started[9:]), expected)
+
+
+def test_no_fallback_starts_when_every_judge_reports_the_relaxation_infeasible(monkeypatch):
+    # The same task with every run of both paths reporting its relaxation infeasible: the
+    # verdict is INFEASIBLE from the old path's four judges, and no start is added.
+    problem = paper_problem(time_bounds_s=(0.01, 0.1))
+    started = _capped_uncertified_first_runs(monkeypatch, 5 + 4, infeasible=True)
+    result = solve_ipopt(problem, seed=3)
+    assert result.status is SolverStatus.INFEASIBLE
+    assert len(started) == 5 + 4 and result.info["fallback_starts"] == 0
+
+
 def test_no_fallback_starts_where_nothing_certifies():
     # An infeasible task: the old path runs (its four starts judge the verdict), as
     # before; more starts could not certify anything.

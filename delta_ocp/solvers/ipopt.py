@@ -51,8 +51,9 @@ class IPOPTOptions:
         default; the sweeps' cheap policy uses 256 without upper or random starts)
     n_random_starts : int, starts drawn uniformly in the box from the run's seed
     include_upper_start : bool, also start from every t_k at its upper bound
-    n_fallback_starts : int, uniform random starts added when a point is certified but
-        none by a run that IPOPT solved (:func:`.starts.fallback_start_rows`; 0: none)
+    n_fallback_starts : int, uniform random starts added when no run that IPOPT solved
+        ended certified and the task is not shown infeasible
+        (:func:`.starts.fallback_start_rows`; 0: none)
     max_rounds : int, cap on exchange rounds (IPOPT solves) per start; the exchange
         otherwise refines until the certificate's tolerance is met
     n_grid_intervals : int, fixed grid s = i / n_grid_intervals per segment

@@ -1,7 +1,7 @@
 """Both certified segment-time solvers on one task, the lower certified answer kept.
 
 The SQP on exact peaks (``sqp``) and IPOPT (``ipopt``) each end in a local optimum
-above the reference now and then (varied never-miss run: IPOPT 5 and the SQP 13 of
+above the reference now and then (varied never-miss run: IPOPT 4 and the SQP 13 of
 10,000 tasks, and one SQP miss more among its CPU-tied tasks judged on another CPU), but
 both on only one task of that run (37392, where every start of both ends in the same
 local optimum): from the same starts their paths mostly lead into different basins.

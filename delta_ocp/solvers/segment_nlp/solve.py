@@ -31,8 +31,9 @@ IPOPT's path from it explores where a start on the limit surface does not.
 rises over the rate limits) as a second near start: the cheap policy of the sweeps,
 with ``n_random_starts=0`` and ``include_upper_start=False``. When no start certifies,
 the old path (``LEGACY_STARTS``: upper bounds + 3 random starts, first-order exchange)
-runs too, and its starts alone make the verdict. When some point is certified but none
-by a run that IPOPT solved (IPOPT failed from every start on a feasible task), the
+runs too, and its starts alone make the verdict. When no point is certified by a run
+that IPOPT solved and the relaxation was not reported infeasible from every start (IPOPT
+failed, or stopped at its iteration cap, where the task may be feasible), the
 ``n_fallback_starts`` uniform random starts of :func:`..starts.fallback_start_rows` run
 as well (the SQP's fallback rows for the seed): they only add candidates.
 
@@ -426,21 +427,28 @@ def _start_point_outcomes(problem, start_rows, tolerance) -> list[StartOutcome]:
     ]
 
 
-def _wants_fallback_starts(candidates: list[StartOutcome]) -> bool:
-    """Whether to add the fallback starts: some point is certified (so the task is
-    feasible), but none by a run that IPOPT solved (IPOPT failed from every start).
+def _wants_fallback_starts(candidates: list[StartOutcome], judges: list[StartOutcome]) -> bool:
+    """Whether to add the fallback starts: no run that IPOPT solved ended certified, and
+    the task is not shown infeasible (some point is certified, or some judge of the
+    verdict did not report the relaxation infeasible).
 
     On varied task 33580 as its tie rule builds it (a key point on the joint range's end),
     on a Zen 5 CPU, every default start failed (restoration failed, a locally infeasible
     relaxation, the iteration cap), so the answer was a certified start point 171 % above
-    the optimum; 2 of the 8 fallback starts reach it. Where nothing is certified the old
-    path has run already (the verdict's judges), as before: on the seeded random tasks
-    that no search solves, the fallback starts took 1.4-2.9x the time and certified none.
-    Only candidates are added, so no answer gets worse, and an answer with a solved
-    certified run is unchanged.
+    the optimum; 2 of the 8 fallback starts reach it. On varied task 39543 (8 segments,
+    three rates; Zen 3) nothing was certified: every start of both paths stopped at the
+    300-iteration cap or reported its relaxation infeasible, so the verdict was
+    NOT_CERTIFIED although the task is feasible; 2 of the 8 fallback starts certify its
+    optimum. The price falls on answers that fail anyway: on random tasks that no search
+    solves (6 of tasks 10000-10165 of ``test_ipopt_random_tasks``) the fallback starts
+    took 1.5-2.2x the time and certified none. A verdict of INFEASIBLE (every judge's
+    relaxation infeasible) adds no starts. Only candidates are added, so no answer gets
+    worse, and an answer with a solved certified run is unchanged.
     """
     certified = [o for o in candidates if o.certified]
-    return bool(certified) and not any(o.return_status in _SOLVED_STATUSES for o in certified)
+    if certified:
+        return not any(o.return_status in _SOLVED_STATUSES for o in certified)
+    return bool(judges) and not all(o.relaxation_infeasible for o in judges)
 
 
 def _run_fallback_starts(problem, nlps: _LayeredNLPs, options: IpoptOptions):
@@ -554,8 +562,9 @@ def solve_ipopt(
         scaled the same way; the cheapest certified one is the second start (0: none).
     n_fallback_starts : int, default 8
         Uniform random starts (``default_rng([seed, 3])``, :func:`..starts.fallback_start_rows`)
-        added when a point is certified but none by a run that IPOPT solved (a start
-        point, or a run stopped by its iteration cap); they only add candidates. 0: none.
+        added when no run that IPOPT solved ended certified (only a start point, or a run
+        stopped by its iteration cap, or nothing) and the verdict is not INFEASIBLE; they
+        only add candidates. 0: none.
     max_rounds : int, default 30
         Cap on exchange rounds (IPOPT solves) per start.
     tolerance : float, default FEASIBILITY_TOLERANCE (1e-9)
@@ -621,7 +630,7 @@ def solve_ipopt(
         build_time_s += old_nlps.build_time_s
     points = _start_point_outcomes(problem, start_rows, options.tolerance)
     n_fallback = 0
-    if options.n_fallback_starts > 0 and _wants_fallback_starts(outcomes + points):
+    if options.n_fallback_starts > 0 and _wants_fallback_starts(outcomes + points, judges):
         rows, more, more_errors, more_points, built_s = _run_fallback_starts(problem, nlps, options)
         start_rows = np.concatenate([start_rows, rows], axis=0)
         outcomes, errors, points = outcomes + more, errors + more_errors, points + more_points
