@@ -439,9 +439,11 @@ def _wants_fallback_starts(candidates: list[StartOutcome], judges: list[StartOut
     three rates; Zen 3) nothing was certified: every start of both paths stopped at the
     300-iteration cap or reported its relaxation infeasible, so the verdict was
     NOT_CERTIFIED although the task is feasible; 2 of the 8 fallback starts certify its
-    optimum. The price falls on answers that fail anyway: on random tasks that no search
-    solves (6 of tasks 10000-10165 of ``test_ipopt_random_tasks``) the fallback starts
-    took 1.5-2.2x the time and certified none. A verdict of INFEASIBLE (every judge's
+    optimum. The price falls on answers that fail anyway: on tasks 10000-10699 of
+    ``test_ipopt_random_tasks`` (a generator that makes 43 % of them infeasible) the
+    rule fires on the 33 left NOT_CERTIFIED, which no search solves; there the fallback
+    starts took 1.4-2.7x the time (median 2.0x, the 700 solves' time +20 %) and
+    certified none. ``n_fallback_starts = 0`` turns them off. A verdict of INFEASIBLE (every judge's
     relaxation infeasible) adds no starts. Only candidates are added, so no answer gets
     worse, and an answer with a solved certified run is unchanged.
     """
