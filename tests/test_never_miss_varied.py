@@ -252,7 +252,12 @@ starts, ``IPOPT_FALLBACK_RUNS``) and the SQP 3, and on one of its tasks (39127,
   it left ``KNOWN_MISSES`` for ``IPOPT_FALLBACK_RUNS``. The rule only adds candidates
   where the answer was not certified, so no other judged outcome of the blocks moves:
   such an answer was either a known miss (39543 alone) or on a task that no search
-  solves.
+  solves. The reference audited with the first-order exchange
+  (``benchmarks/bench_exchange_audit.py``) on 1,389 tasks spread over the ten blocks
+  (every 5th of 30000-35859, every 10th to 35955, every 20th from 35860): it certified
+  below both default solvers on one, 31820 (1.5e-7 below the reference, both solvers
+  1.9e-7 above it: just over ``RELATIVE``, so with that exchange in the reference a
+  miss of both), above them on four.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
