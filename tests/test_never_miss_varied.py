@@ -1102,7 +1102,11 @@ IPOPT_FALLBACK_RUNS = ((33_580, TIE_OF_RANGE, ZEN5), (39_543, 0.0, ZEN3))
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("seed", "tie_of_range", "found_on"), IPOPT_FALLBACK_RUNS)
+@pytest.mark.parametrize(
+    ("seed", "tie_of_range", "found_on"),
+    IPOPT_FALLBACK_RUNS,
+    ids=[str(r[0]) for r in IPOPT_FALLBACK_RUNS],
+)
 def test_a_task_where_no_ipopt_run_solves_is_solved_from_the_fallback(seed, tie_of_range, found_on):
     judged = _judged(seed, tie_of_range)
     if CPU == found_on:  # where the default starts fail
