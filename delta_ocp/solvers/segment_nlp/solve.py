@@ -443,8 +443,9 @@ def _wants_fallback_starts(candidates: list[StartOutcome], judges: list[StartOut
     ``test_ipopt_random_tasks`` (a generator that makes 43 % of them infeasible) the
     rule fires on the 33 left NOT_CERTIFIED, which no search solves; there the fallback
     starts took 1.4-2.8x the time (median 2.0x, the 700 solves' time +18 %,
-    ``benchmarks/bench_fallback_cost.py``) and certified none. ``n_fallback_starts = 0`` turns them off. A verdict of INFEASIBLE (every judge's
-    relaxation infeasible) adds no starts. Only candidates are added, so no answer gets
+    ``benchmarks/bench_fallback_cost.py``) and certified none; ``n_fallback_starts = 0``
+    turns them off. A verdict of INFEASIBLE (every judge's relaxation infeasible) adds
+    no starts. Only candidates are added, so no answer gets
     worse, and an answer with a solved certified run is unchanged.
     """
     certified = [o for o in candidates if o.certified]
