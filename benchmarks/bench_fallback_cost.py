@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -61,12 +62,10 @@ def main() -> None:
     seeds = range(args.first, args.first + args.tasks)
     with ProcessPoolExecutor(args.jobs) as pool:
         rows = list(tqdm(pool.map(one_task, seeds, chunksize=2), total=len(seeds), unit="task"))
-    statuses: dict[str, int] = {}
-    for row in rows:
-        statuses[row["none_status"]] = statuses.get(row["none_status"], 0) + 1
+    statuses = dict(Counter(row["none_status"] for row in rows))
     print(f"{len(rows)} tasks ({seeds.start}..{seeds.stop - 1}); without the fallback: {statuses}")
     ran = [r for r in rows if r["default_fallback"]]
-    rescued = [r for r in ran if r["default_status"] == "success" != r["none_status"]]
+    rescued = [r for r in ran if r["default_status"] == "success" and r["none_status"] != "success"]
     print(
         f"the fallback starts ran on {len(ran)} tasks "
         f"({sum(r['none_status'] == 'not_certified' for r in ran)} not certified without them), "

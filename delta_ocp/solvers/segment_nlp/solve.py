@@ -444,14 +444,20 @@ def _wants_fallback_starts(candidates: list[StartOutcome], judges: list[StartOut
     rule fires on the 33 left NOT_CERTIFIED, which no search solves; there the fallback
     starts took 1.4-2.8x the time (median 2.0x, the 700 solves' time +18 %,
     ``benchmarks/bench_fallback_cost.py``) and certified none; ``n_fallback_starts = 0``
-    turns them off. A verdict of INFEASIBLE (every judge's relaxation infeasible) adds
-    no starts. Only candidates are added, so no answer gets
-    worse, and an answer with a solved certified run is unchanged.
+    turns them off. A verdict of INFEASIBLE (:func:`_shown_infeasible`) adds no starts.
+    Only candidates are added, so no answer gets worse, and an answer with a solved
+    certified run is unchanged.
     """
     certified = [o for o in candidates if o.certified]
     if certified:
         return not any(o.return_status in _SOLVED_STATUSES for o in certified)
-    return bool(judges) and not all(o.relaxation_infeasible for o in judges)
+    return not _shown_infeasible(judges)
+
+
+def _shown_infeasible(judges: list[StartOutcome]) -> bool:
+    """Whether every judge reported its relaxation infeasible: the INFEASIBLE verdict
+    where nothing is certified (both :func:`_verdict` and the fallback rule ask it)."""
+    return all(o.relaxation_infeasible for o in judges)
 
 
 def _run_fallback_starts(problem, nlps: _LayeredNLPs, options: IpoptOptions):
@@ -508,7 +514,7 @@ def _verdict(
         )
     least = min(outcomes, key=lambda o: o.best.violation)
     statuses = sorted({o.return_status for o in outcomes})
-    if all(o.relaxation_infeasible for o in (outcomes if judges is None else judges)):
+    if _shown_infeasible(outcomes if judges is None else judges):
         return _Verdict(
             least,
             SolverStatus.INFEASIBLE,
