@@ -532,6 +532,50 @@ def test_no_fallback_starts_when_every_judge_reports_the_relaxation_infeasible(m
     assert len(started) == 5 + 4 and result.info["fallback_starts"] == 0
 
 
+def _old_path_raising(monkeypatch, n_infeasible: int) -> list:
+    """Make the old path's every start raise (as CasADi surfaces a failure), and the
+    first ``n_infeasible`` runs of the default path report the relaxation infeasible;
+    no start point passes the checker. Returns the default path's starts run."""
+    from dataclasses import replace
+
+    import delta_ocp.solvers.segment_nlp.solve as nlp_solve
+
+    real, started = nlp_solve._run_start, []
+
+    def run_start(problem, nlps, start_s, options):
+        if not options.slot_correction:  # the old path's first-order exchange
+            raise RuntimeError("a CasADi failure of the old path")
+        started.append(np.array(start_s, dtype=float))
+        outcome = real(problem, nlps, start_s, options)
+        if len(started) > n_infeasible:
+            return outcome
+        best = replace(outcome.best, certified=False, violation=1.0)
+        status = "Infeasible_Problem_Detected"
+        return replace(outcome, best=best, return_status=status, relaxation_infeasible=True)
+
+    monkeypatch.setattr(nlp_solve, "_run_start", run_start)
+    monkeypatch.setattr(nlp_solve, "_start_point_outcomes", lambda *args: [])
+    return started
+
+
+def test_no_infeasible_verdict_when_every_judge_raised(monkeypatch):
+    # The old path's four starts judge INFEASIBLE; here all four raise, so no judge is
+    # left. "Every judge reported its relaxation infeasible" must not hold vacuously:
+    # the answer is NOT_CERTIFIED, and with the fallback starts the real optimum.
+    problem = paper_problem(time_bounds_s=(0.01, 0.1))
+    default = solve_ipopt(problem, seed=3)
+    started = _old_path_raising(monkeypatch, n_infeasible=5)
+    without = solve_ipopt(problem, seed=3, n_fallback_starts=0)
+    assert without.status is SolverStatus.NOT_CERTIFIED, without.message
+    assert len(without.info["errors"]) == 4 and without.info["fallback_starts"] == 0
+    assert "4 starts raised, first: a CasADi failure" in without.message
+    started.clear()
+    result = solve_ipopt(problem, seed=3)
+    assert len(started) == 5 + 8 and result.info["fallback_starts"] == 8
+    _assert_certified(problem, result)
+    assert result.fun == pytest.approx(default.fun, rel=1e-9)
+
+
 def test_no_fallback_starts_where_nothing_certifies():
     # An infeasible task: the old path runs (its four starts judge the verdict), as
     # before; more starts could not certify anything.

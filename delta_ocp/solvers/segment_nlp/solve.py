@@ -456,8 +456,13 @@ def _wants_fallback_starts(candidates: list[StartOutcome], judges: list[StartOut
 
 def _shown_infeasible(judges: list[StartOutcome]) -> bool:
     """Whether every judge reported its relaxation infeasible: the INFEASIBLE verdict
-    where nothing is certified (both :func:`_verdict` and the fallback rule ask it)."""
-    return all(o.relaxation_infeasible for o in judges)
+    where nothing is certified (both :func:`_verdict` and the fallback rule ask it).
+
+    No judge shows nothing: when every start of the old path raised, its empty list of
+    outcomes must not make "all of them agree" true (the verdict would be INFEASIBLE with
+    no IPOPT run saying so); the answer is then NOT_CERTIFIED and the fallback starts run.
+    """
+    return bool(judges) and all(o.relaxation_infeasible for o in judges)
 
 
 def _run_fallback_starts(problem, nlps: _LayeredNLPs, options: IpoptOptions):
@@ -523,12 +528,14 @@ def _verdict(
             f"meets the limits); x is the least violating point found (max_violation "
             f"{least.best.violation:.3g})",
         )
+    raised = f"; {len(errors)} starts raised, first: {errors[0]}" if errors else ""
     return _Verdict(
         least,
         SolverStatus.NOT_CERTIFIED,
         "no start reached a point the exact checker certifies, and the relaxation was not "
-        f"shown infeasible; IPOPT statuses {statuses}; x is the least violating point "
-        f"found (max_violation {least.best.violation:.3g}); try more max_rounds or starts",
+        f"shown infeasible; IPOPT statuses {statuses}{raised}; x is the least violating "
+        f"point found (max_violation {least.best.violation:.3g}); try more max_rounds or "
+        "starts",
     )
 
 
