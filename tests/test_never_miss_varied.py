@@ -39,14 +39,14 @@ of the limits, above it there (``floor_judgement``): near a degenerate or
 ill-conditioned constraint the reference's 1e-9 of tolerance alone can be worth more
 than 1e-7 of time.
 
-``pytest -m slow -k varied_tasks_1000`` runs ten blocks of 1,000 tasks (seeds
-30000-39999; ``-k "varied_tasks_1000 and 31000"`` one of them);
+``pytest -m slow -k varied_tasks_1000`` runs eleven blocks of 1,000 tasks (seeds
+30000-40999; ``-k "varied_tasks_1000 and 31000"`` one of them);
 ``-k cpu_tied_varied`` judges only each block's CPU-tied tasks (``CPU_TIE``: those whose
 generation hangs on the CPU's rounding), to judge the blocks again on a new CPU;
 ``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
 ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
-**In 10,000 tasks IPOPT missed 4 and the SQP 13, both on one task (37392)** (each block
+**In 11,000 tasks IPOPT missed 4 and the SQP 14, both on one task (37392)** (each block
 as the CPU that judged it builds it; the CPU-tied tasks of the first four judged again
 on the sixth block's CPU add one SQP miss; on the fifteenth pass's CPU that task was
 missed by both until IPOPT's fallback starts). The seventh block, 36000, had one SQP
@@ -54,7 +54,8 @@ miss, since fixed: in 7,000 tasks IPOPT 3, the SQP 6, never both on one task; th
 eighth, 37000, added IPOPT 1 and the SQP 3, one task of them missed by both; the
 ninth, 38000, the SQP 1; the tenth, 39000, IPOPT 1 (since fixed by its fallback
 starts, ``IPOPT_FALLBACK_RUNS``) and the SQP 3, and on one of its tasks (39127,
-``REFERENCE_BEATEN``) the reference itself is beaten. History of the runs:
+``REFERENCE_BEATEN``) the reference itself is beaten; the eleventh, 40000, the SQP 1.
+History of the runs:
 
 - First run (the loose solves then the SQP's, so a few tasks differ): 10 misses, the
   SQP 8 and IPOPT 4. 32 of its tasks had a key point on the joint range's end (within
@@ -258,6 +259,12 @@ starts, ``IPOPT_FALLBACK_RUNS``) and the SQP 3, and on one of its tasks (39127,
   below both default solvers on one, 31820 (1.5e-7 below the reference, both solvers
   1.9e-7 above it: just over ``RELATIVE``, so with that exchange in the reference a
   miss of both), above them on four.
+- Twenty-first pass, the same CPU: block 40000 on dd4d674, two processes from a git
+  worktree (the pass's one solver change, no INFEASIBLE verdict when every judge
+  raised, moves an answer only where every start of the old path raised). IPOPT no miss,
+  the SQP 1: 40070 (13 segments, velocity and acceleration), local optima 1.7 % to
+  9.1 % above from all four starts (none of the 256 scaled shapes certifies); IPOPT
+  reaches the reference from all four, so ``sqp_ipopt`` does.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
@@ -680,9 +687,9 @@ def test_every_kind_of_constraint_binds_in_the_default_tasks():
 #: First seeds of the slow run's blocks of 1,000 tasks: the seventh pass ran the first,
 #: the eighth the second and third, the tenth and eleventh passes the fourth, the
 #: twelfth the fifth, the thirteenth the sixth, the fourteenth the seventh, the
-#: seventeenth the eighth, the eighteenth the ninth, the nineteenth the tenth
-#: (``-k "varied_tasks_1000 and 31000"`` runs one block alone).
-SLOW_BLOCKS = (30_000, 31_000, 32_000, 33_000, 34_000, 35_000, 36_000, 37_000, 38_000, 39_000)
+#: seventeenth the eighth, the eighteenth the ninth, the nineteenth the tenth, the
+#: twenty-first the eleventh (``-k "varied_tasks_1000 and 31000"`` runs one block alone).
+SLOW_BLOCKS = tuple(range(30_000, 41_000, 1_000))
 
 
 @pytest.mark.slow
@@ -762,6 +769,7 @@ KNOWN_MISSES = {
     (39_127, "sqp"): "a local optimum 0.066 % above from all 4 starts (IPOPT: from 2)",
     (39_303, "sqp"): "a local optimum 0.75 % above from all 5 starts (IPOPT: from 1 of 5)",
     (39_373, "sqp"): "a local optimum 1.1 % above from all 5 starts (IPOPT: from 2 of 5)",
+    (40_070, "sqp"): "local optima 1.7-9.1 % above from all 4 starts (IPOPT: from all 4)",
 }
 
 
@@ -788,8 +796,8 @@ CPU = _cpu_name()
 #: known misses and the restored tasks were judged again (``-k "known_misses or
 #: restored"``) and block 36000 from task 36497 on.
 ZEN5 = "AuthenticAMD 26 2"
-#: The seventeenth to twentieth passes' CPU, an AMD EPYC of family 25, model 1 (Zen 3),
-#: on which blocks 37000 to 39000 were judged.
+#: The seventeenth to twenty-first passes' CPU, an AMD EPYC of family 25, model 1 (Zen 3),
+#: on which blocks 37000 to 40000 were judged.
 ZEN3 = "AuthenticAMD 25 1"
 #: Known misses that are not misses on some CPUs: on ZEN5 IPOPT reaches 34629's better
 #: optimum.
@@ -828,7 +836,7 @@ CPU_TIED_MISSES = {
 #: (``RESTORED_RUNS``), and so is the fifteenth pass's 36622 (``FALLBACK_RUNS``).
 SLOW_KNOWN_MISS_TASKS = frozenset(
     {33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984, 37_154, 37_165, 37_392, 38_427}
-    | {39_127, 39_303, 39_373}
+    | {39_127, 39_303, 39_373, 40_070}
 )
 
 
