@@ -480,10 +480,14 @@ def test_the_fallback_starts_run_when_only_a_start_point_certifies(monkeypatch):
     assert result.fun == pytest.approx(default.fun, rel=1e-9)
 
 
-def _capped_uncertified_first_runs(monkeypatch, n_capped: int, infeasible: bool) -> list:
+def _capped_uncertified_first_runs(
+    monkeypatch, n_capped: int, infeasible: bool, old_path_raises: bool = False
+) -> list:
     """Make IPOPT's first ``n_capped`` runs end uncertified at the iteration cap (or, with
     ``infeasible``, reporting the relaxation infeasible) and no start point pass the
-    checker, as on varied task 39543; later runs are real. Returns the starts run."""
+    checker, as on varied task 39543; later runs are real. With ``old_path_raises`` every
+    start of the old path (first-order exchange) raises, as CasADi surfaces a failure,
+    and is neither run nor counted. Returns the starts run."""
     from dataclasses import replace
 
     import delta_ocp.solvers.segment_nlp.solve as nlp_solve
@@ -491,6 +495,8 @@ def _capped_uncertified_first_runs(monkeypatch, n_capped: int, infeasible: bool)
     real, started = nlp_solve._run_start, []
 
     def run_start(problem, nlps, start_s, options):
+        if old_path_raises and not options.slot_correction:
+            raise RuntimeError("a CasADi failure of the old path")
         started.append(np.array(start_s, dtype=float))
         outcome = real(problem, nlps, start_s, options)
         if len(started) > n_capped:
@@ -532,39 +538,13 @@ def test_no_fallback_starts_when_every_judge_reports_the_relaxation_infeasible(m
     assert len(started) == 5 + 4 and result.info["fallback_starts"] == 0
 
 
-def _old_path_raising(monkeypatch, n_infeasible: int) -> list:
-    """Make the old path's every start raise (as CasADi surfaces a failure), and the
-    first ``n_infeasible`` runs of the default path report the relaxation infeasible;
-    no start point passes the checker. Returns the default path's starts run."""
-    from dataclasses import replace
-
-    import delta_ocp.solvers.segment_nlp.solve as nlp_solve
-
-    real, started = nlp_solve._run_start, []
-
-    def run_start(problem, nlps, start_s, options):
-        if not options.slot_correction:  # the old path's first-order exchange
-            raise RuntimeError("a CasADi failure of the old path")
-        started.append(np.array(start_s, dtype=float))
-        outcome = real(problem, nlps, start_s, options)
-        if len(started) > n_infeasible:
-            return outcome
-        best = replace(outcome.best, certified=False, violation=1.0)
-        status = "Infeasible_Problem_Detected"
-        return replace(outcome, best=best, return_status=status, relaxation_infeasible=True)
-
-    monkeypatch.setattr(nlp_solve, "_run_start", run_start)
-    monkeypatch.setattr(nlp_solve, "_start_point_outcomes", lambda *args: [])
-    return started
-
-
 def test_no_infeasible_verdict_when_every_judge_raised(monkeypatch):
     # The old path's four starts judge INFEASIBLE; here all four raise, so no judge is
     # left. "Every judge reported its relaxation infeasible" must not hold vacuously:
     # the answer is NOT_CERTIFIED, and with the fallback starts the real optimum.
     problem = paper_problem(time_bounds_s=(0.01, 0.1))
     default = solve_ipopt(problem, seed=3)
-    started = _old_path_raising(monkeypatch, n_infeasible=5)
+    started = _capped_uncertified_first_runs(monkeypatch, 5, True, old_path_raises=True)
     without = solve_ipopt(problem, seed=3, n_fallback_starts=0)
     assert without.status is SolverStatus.NOT_CERTIFIED, without.message
     assert len(without.info["errors"]) == 4 and without.info["fallback_starts"] == 0
