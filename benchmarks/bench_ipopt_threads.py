@@ -75,8 +75,8 @@ def _own_nlps(problem, options):
     for _ in range(2):
         build.cached_segment_time_nlp.cache_clear()
         nlps = solve._LayeredNLPs(problem, options)
-        for row in solve._start_rows(problem, None, options):
-            solve._run_start(problem, nlps, row, options)  # builds every capacity used
+        rows = solve._start_rows(problem, None, options)
+        solve._run_all_starts(problem, nlps, rows, options)  # builds every capacity used
         sets.append(nlps)
     return sets
 
@@ -99,7 +99,7 @@ def case_times(problem, repeats: int):
     sequential, threaded, same = [], [], True
     for _ in range(repeats):
         start = time.perf_counter()
-        alone = [solve._run_start(problem, sets[0], row, options) for row in rows]
+        alone, _ = solve._run_all_starts(problem, sets[0], rows, options)  # as the solver
         sequential.append(time.perf_counter() - start)
         shared = [None] * len(rows)
         threaded.append(
