@@ -16,6 +16,10 @@ Exit codes of ``run`` (one line on stderr for each but 0):
 
 Workers never outlive the command, even when it is killed (SIGKILL).
 
+``check`` exits 0 when the certificate passes the given times in every case it checks,
+3 (as ``plan`` without a certified answer) when it fails them in some case, whose text
+then ends in ``INFEASIBLE``, and 2 on bad input, with nothing printed.
+
 Only what a command needs is imported, when it runs: ``ik`` reads the config's
 [robot] table and solves its one point in plain floats, without NumPy, the solvers,
 the runner, pandas or matplotlib (``benchmarks/bench_cli_startup.py`` measures it).
@@ -36,7 +40,7 @@ from delta_ocp.robot.point_kinematics import point_inverse_kinematics
 # of .config; the runner, the solvers, pandas and matplotlib are imported by the commands
 # that use them.
 from .config_fields import ConfigError, read_config_text
-from .plan_cli import add_plan_parser, command_plan
+from .plan_cli import EXIT_NOT_CERTIFIED, add_plan_parser, command_plan
 from .robot_config import parse_robot
 from .solvers_cli import add_solvers_parser, command_solvers
 from .sweep_cli import add_sweep_parser, command_sweep
@@ -154,7 +158,12 @@ def _build_parser() -> argparse.ArgumentParser:
         "-v", "--verbose", action="count", default=0, dest="verbose_sub", help=argparse.SUPPRESS
     )
 
-    check = commands.add_parser("check", help="exact peaks and violation of given segment times")
+    check = commands.add_parser(
+        "check",
+        help="exact peaks and violation of given segment times",
+        description="Exact peaks and violation of given segment times, case by case; "
+        "exit 0 if the certificate passes them in every case, 3 if not.",
+    )
     check.add_argument(
         "config",
         nargs="?",
@@ -285,9 +294,13 @@ def _command_check(args) -> int:
     cases = [config.case(args.case)] if args.case else list(config.cases)
     # Every case is validated before anything is printed: output is all or nothing.
     checks = [(case, *_checked_times(config.problem(case), case, args.times)) for case in cases]
+    all_feasible = True
     for case, problem, times in checks:
-        print(_check_text(case, problem, times))
-    return 0
+        text, feasible = _check_report(case, problem, times)
+        print(text)
+        all_feasible &= feasible
+    # A script can act on the verdict without parsing the text, as on `plan`'s.
+    return 0 if all_feasible else EXIT_NOT_CERTIFIED
 
 
 def _checked_times(problem, case, given) -> tuple:
@@ -303,7 +316,8 @@ def _checked_times(problem, case, given) -> tuple:
     return problem, times
 
 
-def _check_text(case, problem, times) -> str:
+def _check_report(case, problem, times) -> tuple[str, bool]:
+    """The check's text for one case, and whether the certificate passes the times."""
     import numpy as np  # deferred: `ik` must not import NumPy
 
     from delta_ocp.check.certificate import FEASIBILITY_TOLERANCE
@@ -351,7 +365,7 @@ def _check_text(case, problem, times) -> str:
         f"{certificate.task_violation:.3g}: {verdict} (certificate tolerance "
         f"{FEASIBILITY_TOLERANCE:g})"
     )
-    return "\n".join(lines)
+    return "\n".join(lines), bool(certificate.feasible)
 
 
 def joint_range_line(problem, certificate) -> str:

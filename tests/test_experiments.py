@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from delta_ocp.problem import paper_problem
 from experiments.cli import STOP_AFTER_ENV, default_config_text, main
 
 HAVE_IPOPT = True
@@ -314,7 +315,7 @@ def test_check_reports_the_paper_rows_violation(capsys):
             "0.05",
         ]
     )
-    assert code == 0
+    assert code == 3  # the certificate fails the times: the exit code says so
     text = capsys.readouterr().out
     violation = float(re.search(r"max_violation = (\S+)", text).group(1))
     # docs/paper.md: 10.0097 rad/s against 10 rad/s is a violation of 9.7e-4.
@@ -327,6 +328,29 @@ def test_check_reports_the_paper_rows_violation(capsys):
 def test_check_feasible_slow_times(capsys):
     assert main(["check", "--times", "0.1", "0.1", "0.1", "0.1"]) == 0
     assert ": feasible" in capsys.readouterr().out
+
+
+def test_check_exits_3_when_some_case_fails_the_times(capsys):
+    """Times that only the case with a 10 rad/s limit and tᵢ >= 0.01 s accepts (a 0.03 s
+    first segment, which the 0.05 s bound and a 400 rad/s² limit reject): every paper
+    case is checked and printed, and the exit code is 3."""
+    times = [0.03, 0.1, 0.08, 0.05]
+    assert main(["check", "paper", "--times", *map(str, times)]) == 3
+    out = capsys.readouterr().out
+    verdict = r"^case (\S+):.*?: (feasible|INFEASIBLE) \("
+    verdicts = dict(re.findall(verdict, out, flags=re.MULTILINE | re.DOTALL))
+    assert verdicts == {
+        "paper-v10_t0.05": "INFEASIBLE",
+        "paper-v10_t0.01": "feasible",
+        "paper-v10_a400_t0.05": "INFEASIBLE",
+        "paper-v10_a400_t0.01": "INFEASIBLE",
+    }
+    # Independently of the exact peaks: a dense sample of the motion stays under
+    # 10 rad/s and goes over 400 rad/s².
+    motion = paper_problem().spline(np.array(times))
+    sample_s = np.linspace(0.0, sum(times), 200_001)
+    assert np.abs(motion.velocity(sample_s)).max() < 10.0
+    assert np.abs(motion.acceleration(sample_s)).max() > 400.0
 
 
 def test_check_wrong_number_of_times(capsys):

@@ -284,8 +284,9 @@ def test_fuzzed_check(capsys, times, case):
     argv = ["check", "smoke", *(["--case", case] if case else []), "--times", "--", *times]
     code = main(argv)
     captured = capsys.readouterr()
-    if code == 0:
+    if code in (0, 3):  # the verdict: every case feasible, or some case not
         assert "max_violation" in captured.out and captured.err == ""
+        assert ("INFEASIBLE" in captured.out) == (code == 3)
         return
     assert code == 2
     assert_one_error_line(captured)
