@@ -10,7 +10,11 @@ built with the tie rule) the script judges both certified solvers, ``ipopt`` and
 ``sqp`` (``--solvers``: also ``sqp_ipopt``, which misses a task only where both
 do), at their defaults and with each variant's options (a mapping of the
 solver's ``Options`` fields, shared by both solvers: ``n_random_starts``,
-``n_rate_shapes``, ``n_scaled_samples``, ...). A variant "fixes" a known miss when
+``n_rate_shapes``, ``n_scaled_samples``, ...). One key is the script's own:
+``"pso_starts": k`` adds the answers of k improved PSO runs at the paper's settings
+(20 x 200) to the solver's ``starts``, on seeds of their own (the run's seed plus
+``PSO_SEED_OFFSET + i``, so never the swarm of the test's reference, which runs on the
+task's seed); their time counts in the policy's. A variant "fixes" a known miss when
 the test's ``_answer_miss`` passes its answer.
 
 Fixing a miss is half of the question: a start policy is paid on every task. The
@@ -46,6 +50,28 @@ DEFAULT_VARIANTS = {
     "random5": {"n_random_starts": 5},
     "random8": {"n_random_starts": 8},
 }
+
+
+#: The PSO starts' seeds: the run's seed plus this plus i (apart from the reference's).
+PSO_SEED_OFFSET = 1_000_000
+
+
+def policy_solve(solve, problem, solver: str, seed: int, options: dict | None):
+    """``solve`` with a variant's options, its ``pso_starts`` turned into ``starts``."""
+    options = dict(options or {})
+    n_swarms = int(options.pop("pso_starts", 0))
+    if n_swarms:
+        import numpy as np
+
+        from delta_ocp.solvers.swarm import solve_pso
+
+        answers = [
+            solve_pso(problem, variant="improved", seed=seed + PSO_SEED_OFFSET + i).x
+            for i in range(n_swarms)
+        ]
+        finite = [tuple(map(float, x)) for x in answers if np.all(np.isfinite(x))]
+        options["starts"] = (*options.get("starts", ()), *finite) or None
+    return solve(problem, solver, seed=seed, options=options or None)
 
 
 def parse_variants(texts, more_starts: dict) -> dict:
@@ -95,7 +121,7 @@ def judge(varied, solve, solvers, variants, tasks) -> dict:
         for solver in solvers:
             for name, options in [("default", None), *variants.items()]:
                 start = time.perf_counter()
-                result = solve(judged.problem, solver, seed=seed, options=options)
+                result = policy_solve(solve, judged.problem, solver, seed, options)
                 wall_s = time.perf_counter() - start
                 missed = varied._answer_miss(seed, solver, result, tie) is not None
                 known = _known_to_miss(solver, missed_by)
@@ -119,7 +145,7 @@ def cost(solve, solvers, problems, variants, repeats: int) -> None:
             for _ in range(repeats):
                 for name in names:
                     start = time.perf_counter()
-                    solve(problem, solver, seed=seed, options=variants.get(name))
+                    policy_solve(solve, problem, solver, seed, variants.get(name))
                     per_name[name].append(time.perf_counter() - start)
             for name in names:
                 times[name].append(statistics.median(per_name[name]))
