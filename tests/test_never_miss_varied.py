@@ -39,14 +39,14 @@ of the limits, above it there (``floor_judgement``): near a degenerate or
 ill-conditioned constraint the reference's 1e-9 of tolerance alone can be worth more
 than 1e-7 of time.
 
-``pytest -m slow -k varied_tasks_1000`` runs eleven blocks of 1,000 tasks (seeds
-30000-40999; ``-k "varied_tasks_1000 and 31000"`` one of them);
+``pytest -m slow -k varied_tasks_1000`` runs twelve blocks of 1,000 tasks (seeds
+30000-41999; ``-k "varied_tasks_1000 and 31000"`` one of them);
 ``-k cpu_tied_varied`` judges only each block's CPU-tied tasks (``CPU_TIE``: those whose
 generation hangs on the CPU's rounding), to judge the blocks again on a new CPU;
 ``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
 ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
-**In 11,000 tasks IPOPT missed 4 and the SQP 14, both on one task (37392)** (each block
+**In 12,000 tasks IPOPT missed 4 and the SQP 14, both on one task (37392)** (each block
 as the CPU that judged it builds it; the CPU-tied tasks of the first four judged again
 on the sixth block's CPU add one SQP miss; on the fifteenth pass's CPU that task was
 missed by both until IPOPT's fallback starts). The seventh block, 36000, had one SQP
@@ -54,7 +54,8 @@ miss, since fixed: in 7,000 tasks IPOPT 3, the SQP 6, never both on one task; th
 eighth, 37000, added IPOPT 1 and the SQP 3, one task of them missed by both; the
 ninth, 38000, the SQP 1; the tenth, 39000, IPOPT 1 (since fixed by its fallback
 starts, ``IPOPT_FALLBACK_RUNS``) and the SQP 3, and on one of its tasks (39127,
-``REFERENCE_BEATEN``) the reference itself is beaten; the eleventh, 40000, the SQP 1.
+``REFERENCE_BEATEN``) the reference itself is beaten; the eleventh, 40000, the SQP 1;
+the twelfth, 41000, none.
 History of the runs:
 
 - First run (the loose solves then the SQP's, so a few tasks differ): 10 misses, the
@@ -265,6 +266,9 @@ History of the runs:
   the SQP 1: 40070 (13 segments, velocity and acceleration), local optima 1.7 % to
   9.1 % above from all four starts (none of the 256 scaled shapes certifies); IPOPT
   reaches the reference from all four, so ``sqp_ipopt`` does.
+- Twenty-second pass, the same CPU: block 41000 on e455756, two processes from a git
+  worktree, each shard's last tasks judged backwards by a scratch loop over
+  ``_miss``: no miss of either solver.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
@@ -688,8 +692,9 @@ def test_every_kind_of_constraint_binds_in_the_default_tasks():
 #: the eighth the second and third, the tenth and eleventh passes the fourth, the
 #: twelfth the fifth, the thirteenth the sixth, the fourteenth the seventh, the
 #: seventeenth the eighth, the eighteenth the ninth, the nineteenth the tenth, the
-#: twenty-first the eleventh (``-k "varied_tasks_1000 and 31000"`` runs one block alone).
-SLOW_BLOCKS = tuple(range(30_000, 41_000, 1_000))
+#: twenty-first the eleventh, the twenty-second the twelfth (``-k "varied_tasks_1000
+#: and 31000"`` runs one block alone).
+SLOW_BLOCKS = tuple(range(30_000, 42_000, 1_000))
 
 
 @pytest.mark.slow
@@ -796,8 +801,8 @@ CPU = _cpu_name()
 #: known misses and the restored tasks were judged again (``-k "known_misses or
 #: restored"``) and block 36000 from task 36497 on.
 ZEN5 = "AuthenticAMD 26 2"
-#: The seventeenth to twenty-first passes' CPU, an AMD EPYC of family 25, model 1 (Zen 3),
-#: on which blocks 37000 to 40000 were judged.
+#: The seventeenth to twenty-second passes' CPU, an AMD EPYC of family 25, model 1 (Zen 3),
+#: on which blocks 37000 to 41000 were judged.
 ZEN3 = "AuthenticAMD 25 1"
 #: Known misses that are not misses on some CPUs: on ZEN5 IPOPT reaches 34629's better
 #: optimum.
