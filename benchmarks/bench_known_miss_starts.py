@@ -70,7 +70,7 @@ def policy_solve(solve, problem, solver: str, seed: int, options: dict | None):
             for i in range(n_swarms)
         ]
         finite = [tuple(map(float, x)) for x in answers if np.all(np.isfinite(x))]
-        options["starts"] = (*options.get("starts", ()), *finite) or None
+        options["starts"] = (*(options.get("starts") or ()), *finite) or None
     return solve(problem, solver, seed=seed, options=options or None)
 
 
