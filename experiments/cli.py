@@ -17,8 +17,8 @@ Exit codes of ``run`` (one line on stderr for each but 0):
 Workers never outlive the command, even when it is killed (SIGKILL).
 
 ``check`` exits 0 when the certificate passes the given times in every case it checks,
-3 (as ``plan`` without a certified answer) when it fails them in some case, whose text
-then ends in ``INFEASIBLE``, and 2 on bad input, with nothing printed.
+3 (as ``plan`` without a certified answer) when it fails them in some case, whose
+verdict line then says ``INFEASIBLE``, and 2 on bad input, with nothing printed.
 
 Only what a command needs is imported, when it runs: ``ik`` reads the config's
 [robot] table and solves its one point in plain floats, without NumPy, the solvers,
