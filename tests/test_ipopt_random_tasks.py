@@ -25,7 +25,9 @@ with the scaled random-shape start alone as the policy, that run had 1 miss (203
 ``benchmarks/bench_never_miss.py`` runs the same tasks and reference and prints the
 count for today's default.
 ``DELTA_OCP_TASK_SHARD=i/k`` runs every k-th task from i (to split a
-slow run over processes); ``DELTA_OCP_TASK_LOG=path`` appends one line per task.
+slow run over processes); ``DELTA_OCP_TASK_CLAIMS=dir`` lets processes share the tasks
+as they go instead (each takes the next task no process has claimed, so they end
+together); ``DELTA_OCP_TASK_LOG=path`` appends one line per task.
 """
 
 from __future__ import annotations
@@ -197,21 +199,44 @@ def _miss(seed: int, effort: ReferenceEffort, active: list, long: bool = False) 
 NOT_JUDGED = "not judged"
 
 
+def claim_task(claims_dir: str, seed: int) -> bool:
+    """Claim task ``seed`` in ``claims_dir`` for this process: False if another has it.
+
+    One empty file per task, created exclusively (``O_CREAT | O_EXCL`` is atomic on a
+    local file system), so processes sharing the directory judge every task once and
+    finish together, whatever each task costs. A directory serves one run: a task
+    claimed there is never judged again (after an interrupted run, delete the claims of
+    the tasks without a line in the logs, or judge the rest with a new directory).
+    """
+    os.makedirs(claims_dir, exist_ok=True)
+    try:
+        os.close(os.open(os.path.join(claims_dir, str(seed)), os.O_CREAT | os.O_EXCL))
+    except FileExistsError:
+        return False
+    return True
+
+
 def run_tasks(seeds, miss_of, long: bool = False) -> None:
     """Assert ``miss_of(seed)`` is None for every task, honouring the shard and log variables.
 
     ``DELTA_OCP_TASK_SHARD=i/k`` keeps whole cycles of the families (or lengths) per
-    shard, so the shards cost alike; ``DELTA_OCP_TASK_LOG`` gets one line per task
-    (``ok``, the miss, or ``not judged`` when ``miss_of`` returns :data:`NOT_JUDGED`).
+    shard, so the shards cost alike; ``DELTA_OCP_TASK_CLAIMS=dir`` skips the tasks
+    another process has claimed there (:func:`claim_task`); ``DELTA_OCP_TASK_LOG`` gets
+    one line per task (``ok``, the miss, or ``not judged`` when ``miss_of`` returns
+    :data:`NOT_JUDGED`).
     """
     shard = os.environ.get("DELTA_OCP_TASK_SHARD")
     if shard:
         index, count = (int(v) for v in shard.split("/"))
         cycle = 13 if long else len(FAMILIES)
         seeds = [s for s in seeds if (s // cycle) % count == index]
+    claims = os.environ.get("DELTA_OCP_TASK_CLAIMS")  # tasks shared out as processes go
     log = os.environ.get("DELTA_OCP_TASK_LOG")  # one line per task, to follow a slow run
-    misses, judged = [], 0
+    misses, judged, taken = [], 0, 0
     for seed in seeds:
+        if claims and not claim_task(claims, seed):
+            continue
+        taken += 1
         miss = miss_of(seed)
         judged += miss is not NOT_JUDGED
         if miss is not None and miss is not NOT_JUDGED:
@@ -221,7 +246,7 @@ def run_tasks(seeds, miss_of, long: bool = False) -> None:
                 stream.write(f"{seed} {'ok' if miss is None else miss}\n")
     if log:
         with open(log, "a") as stream:
-            stream.write(f"done: {len(misses)} misses in {judged} tasks judged of {len(seeds)}\n")
+            stream.write(f"done: {len(misses)} misses in {judged} tasks judged of {taken}\n")
     assert not misses, f"{len(misses)} misses in {judged} tasks:\n" + "\n".join(misses)
 
 

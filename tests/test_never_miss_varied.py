@@ -43,8 +43,8 @@ than 1e-7 of time.
 30000-41999; ``-k "varied_tasks_1000 and 31000"`` one of them);
 ``-k cpu_tied_varied`` judges only each block's CPU-tied tasks (``CPU_TIE``: those whose
 generation hangs on the CPU's rounding), to judge the blocks again on a new CPU;
-``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in
-``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
+``DELTA_OCP_TASK_SHARD=i/k``, ``DELTA_OCP_TASK_CLAIMS=dir`` and ``DELTA_OCP_TASK_LOG=path``
+work as in ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
 **In 12,000 tasks IPOPT missed 4 and the SQP 14, both on one task (37392)** (each block
 as the CPU that judged it builds it; the CPU-tied tasks of the first four judged again

@@ -15,7 +15,8 @@ certified answer failing the independent check, the SQP more than 1e-7 relative 
 the reference, the SQP not certifying a task the reference solves.
 
 ``pytest -m slow`` runs the 1,000 long tasks (seeds 20000-20999) and 500 mixed ones;
-``DELTA_OCP_TASK_SHARD=i/k`` and ``DELTA_OCP_TASK_LOG=path`` work as in that module.
+``DELTA_OCP_TASK_SHARD=i/k``, ``DELTA_OCP_TASK_CLAIMS=dir`` and ``DELTA_OCP_TASK_LOG=path`` work
+as in that module.
 """
 
 from __future__ import annotations
