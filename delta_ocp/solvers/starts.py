@@ -62,7 +62,8 @@ RATE_STREAM = 2
 FALLBACK_STREAM = 3
 
 #: Uniform random starts a solver adds when its default starts give no answer it trusts
-#: (the SQP: no point certified; IPOPT: a point certified, but none by a run it solved).
+#: (the SQP: no point certified; IPOPT: no run it solved certified, and the task is not
+#: shown infeasible).
 FALLBACK_RANDOM_STARTS = 8
 
 #: Caps on the start policy's integer options (the ipopt and sqp options share them), so
