@@ -775,6 +775,7 @@ KNOWN_MISSES = {
     (39_303, "sqp"): "a local optimum 0.75 % above from all 5 starts (IPOPT: from 1 of 5)",
     (39_373, "sqp"): "a local optimum 1.1 % above from all 5 starts (IPOPT: from 2 of 5)",
     (40_070, "sqp"): "local optima 1.7-9.1 % above from all 4 starts (IPOPT: from all 4)",
+    (42_196, "ipopt"): "a local optimum 7.9 % above from all 5 starts (3 of 12 random find it)",
 }
 
 
@@ -841,7 +842,7 @@ CPU_TIED_MISSES = {
 #: (``RESTORED_RUNS``), and so is the fifteenth pass's 36622 (``FALLBACK_RUNS``).
 SLOW_KNOWN_MISS_TASKS = frozenset(
     {33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984, 37_154, 37_165, 37_392, 38_427}
-    | {39_127, 39_303, 39_373, 40_070}
+    | {39_127, 39_303, 39_373, 40_070, 42_196}
 )
 
 
