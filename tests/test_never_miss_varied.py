@@ -775,7 +775,7 @@ KNOWN_MISSES = {
     (39_303, "sqp"): "a local optimum 0.75 % above from all 5 starts (IPOPT: from 1 of 5)",
     (39_373, "sqp"): "a local optimum 1.1 % above from all 5 starts (IPOPT: from 2 of 5)",
     (40_070, "sqp"): "local optima 1.7-9.1 % above from all 4 starts (IPOPT: from all 4)",
-    (42_196, "ipopt"): "a local optimum 7.9 % above from all 5 starts (3 of 12 random find it)",
+    (42_196, "ipopt"): "7.9 % above from all 5 starts; the optimum has t2 on its raised bound",
 }
 
 
