@@ -776,6 +776,7 @@ KNOWN_MISSES = {
     (39_373, "sqp"): "a local optimum 1.1 % above from all 5 starts (IPOPT: from 2 of 5)",
     (40_070, "sqp"): "local optima 1.7-9.1 % above from all 4 starts (IPOPT: from all 4)",
     (42_196, "ipopt"): "7.9 % above from all 5 starts; the optimum has t2 on its raised bound",
+    (42_318, "sqp"): "local optima 6.7-11 % above from all 4 starts (IPOPT: from 2 of 4)",
 }
 
 
@@ -842,7 +843,7 @@ CPU_TIED_MISSES = {
 #: (``RESTORED_RUNS``), and so is the fifteenth pass's 36622 (``FALLBACK_RUNS``).
 SLOW_KNOWN_MISS_TASKS = frozenset(
     {33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984, 37_154, 37_165, 37_392, 38_427}
-    | {39_127, 39_303, 39_373, 40_070, 42_196}
+    | {39_127, 39_303, 39_373, 40_070, 42_196, 42_318}
 )
 
 
@@ -1158,3 +1159,31 @@ def test_a_start_restored_reaches_ipopts_optimum():
     ipopt = solve(problem, "ipopt", seed=seed)
     assert ipopt.success and _certified_independently(problem, ipopt.x)
     assert sqp.fun <= ipopt.fun * (1.0 + RELATIVE), (sqp.fun, ipopt.fun)
+
+
+#: Known misses that the segment probes (``segment_probes = true``) leave: 39127's better
+#: basin lies behind a thin infeasible ridge (``REFERENCE_BEATEN``), and the SQP's probes
+#: stop 0.055 % above the reference there.
+PROBES_LEAVE = {(39_127, "sqp"): "0.055 % above: the better basin behind a thin ridge"}
+
+
+def _probed_known_miss(seed: int, solver: str, why: str):
+    marks = _slow_if_listed(seed)
+    if (seed, solver) in PROBES_LEAVE:
+        reason = PROBES_LEAVE[(seed, solver)]
+        marks.append(pytest.mark.xfail(strict=True, raises=AssertionError, reason=reason))
+    return pytest.param(seed, solver, marks=marks, id=f"{seed}-{solver}")
+
+
+@pytest.mark.parametrize(
+    ("seed", "solver"), [_probed_known_miss(*key, why) for key, why in KNOWN_MISSES.items()]
+)
+def test_segment_probes_fix_the_known_misses(seed, solver):
+    """With ``segment_probes``, each solver reaches the reference on its known misses (but
+    ``PROBES_LEAVE``): the better optimum makes a segment short, and the probe that puts
+    that segment on its lower bound starts in its basin (issue 12, twenty-third pass)."""
+    problem = _judged(seed).problem
+    result = solve(problem, solver, seed=seed, options={"segment_probes": True})
+    assert result.info["segment_probes"]["kept"] == "probe" or (seed, solver) in PROBES_LEAVE
+    miss = _answer_miss(seed, solver, result)
+    assert miss is None, miss

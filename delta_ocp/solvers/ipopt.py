@@ -14,6 +14,7 @@ from ..problem import SegmentTimeProblem
 from ..result import RawSolution, SolverStatus
 from .options import check_bool, check_int
 from .registry import SolverSpec
+from .segment_probes import solve_with_probes
 from .starts import (
     DEFAULT_SCALED_SAMPLES,
     FALLBACK_RANDOM_STARTS,
@@ -59,6 +60,9 @@ class IPOPTOptions:
     n_grid_intervals : int, fixed grid s = i / n_grid_intervals per segment
     n_slot_layers : int, rounds of critical points kept as constraints
     slot_correction : bool, slot rows follow the peak by a Newton step (fewer rounds)
+    segment_probes : bool, then start again from the certified answer with each t_k in
+        turn on its lower bound, keeping the lower answer (:mod:`.segment_probes`; n more
+        local runs)
 
     The acceptance tolerance is the certificate's ``FEASIBILITY_TOLERANCE``, not an option.
     """
@@ -73,6 +77,7 @@ class IPOPTOptions:
     n_grid_intervals: int = 7
     n_slot_layers: int = 30
     slot_correction: bool = True
+    segment_probes: bool = False
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -80,14 +85,18 @@ class IPOPTOptions:
             if name not in START_INTEGER_RANGES:
                 set_(self, name, check_int(name, getattr(self, name), minimum=low, maximum=high))
         set_(self, "slot_correction", check_bool("slot_correction", self.slot_correction))
+        set_(self, "segment_probes", check_bool("segment_probes", self.segment_probes))
         validate_start_policy(self)
 
 
 def solve(problem: SegmentTimeProblem, options: IPOPTOptions, seed: int) -> RawSolution:
     """Run the multi-start certified IPOPT solve and return its raw answer."""
+    if options.segment_probes:
+        return solve_with_probes(problem, "ipopt", options, seed)
     from .segment_nlp.solve import solve_ipopt  # builds CasADi solvers on first use
 
-    result = solve_ipopt(problem, seed=seed, **asdict(options))
+    policy = {key: value for key, value in asdict(options).items() if key != "segment_probes"}
+    result = solve_ipopt(problem, seed=seed, **policy)
     times = np.asarray(result.x, dtype=float)
     solved = np.all(np.isfinite(times)) and np.all(times > 0.0)
     if result.status is SolverStatus.SOLVER_ERROR or not solved:

@@ -16,8 +16,9 @@ import numpy as np
 from ..check.certificate import FEASIBILITY_TOLERANCE
 from ..problem import SegmentTimeProblem
 from ..result import RawSolution
-from .options import check_int
+from .options import check_bool, check_int
 from .registry import SolverSpec
+from .segment_probes import solve_with_probes
 from .starts import DEFAULT_SCALED_SAMPLES, FALLBACK_RANDOM_STARTS, validate_start_policy
 
 __all__ = ["SPEC", "SQPOptions"]
@@ -41,6 +42,9 @@ class SQPOptions:
     n_fallback_starts : int, uniform random starts added when no point of the others
         passes the checker (:func:`.starts.fallback_start_rows`; 0: none)
     max_iterations : int, SQP iterations per start
+    segment_probes : bool, then start again from the certified answer with each t_k in
+        turn on its lower bound, keeping the lower answer (:mod:`.segment_probes`; n more
+        local runs)
     """
 
     starts: tuple[tuple[float, ...], ...] | None = None
@@ -50,16 +54,21 @@ class SQPOptions:
     include_upper_start: bool = True
     n_fallback_starts: int = FALLBACK_RANDOM_STARTS
     max_iterations: int = 200
+    segment_probes: bool = False
 
     def __post_init__(self) -> None:
         low, high = MAX_ITERATIONS_RANGE
         checked = check_int("max_iterations", self.max_iterations, minimum=low, maximum=high)
         object.__setattr__(self, "max_iterations", checked)
+        probes = check_bool("segment_probes", self.segment_probes)
+        object.__setattr__(self, "segment_probes", probes)
         validate_start_policy(self)
 
 
 def solve(problem: SegmentTimeProblem, options: SQPOptions, seed: int) -> RawSolution:
     """Run the multi-start peak SQP and return its raw answer."""
+    if options.segment_probes:
+        return solve_with_probes(problem, "sqp", options, seed)
     from .peak_sqp.solve import solve_peak_sqp
 
     result = solve_peak_sqp(

@@ -19,6 +19,7 @@ from dataclasses import asdict, dataclass
 
 from ..problem import SegmentTimeProblem
 from ..result import OptimizationResult, RawSolution, SolverStatus
+from .options import check_bool
 from .registry import SolverSpec
 from .registry import solve as certified_solve
 from .starts import DEFAULT_SCALED_SAMPLES, FALLBACK_RANDOM_STARTS, validate_start_policy
@@ -39,6 +40,8 @@ class SQPThenIPOPTOptions:
     include_upper_start : bool, also start from every t_k at its upper bound
     n_fallback_starts : int, uniform random starts each solver adds when its own starts
         give no answer it trusts (0: none)
+    segment_probes : bool, each solver then starts again from its certified answer with
+        each t_k in turn on its lower bound (:mod:`.segment_probes`)
     """
 
     starts: tuple[tuple[float, ...], ...] | None = None
@@ -47,9 +50,12 @@ class SQPThenIPOPTOptions:
     n_random_starts: int = 3
     include_upper_start: bool = True
     n_fallback_starts: int = FALLBACK_RANDOM_STARTS
+    segment_probes: bool = False
 
     def __post_init__(self) -> None:
         validate_start_policy(self)
+        probes = check_bool("segment_probes", self.segment_probes)
+        object.__setattr__(self, "segment_probes", probes)
 
 
 def _chosen(sqp: OptimizationResult, ipopt: OptimizationResult) -> tuple[str, OptimizationResult]:
