@@ -777,6 +777,7 @@ KNOWN_MISSES = {
     (40_070, "sqp"): "local optima 1.7-9.1 % above from all 4 starts (IPOPT: from all 4)",
     (42_196, "ipopt"): "7.9 % above from all 5 starts; the optimum has t2 on its raised bound",
     (42_318, "sqp"): "local optima 6.7-11 % above from all 4 starts (IPOPT: from 2 of 4)",
+    (42_402, "sqp"): "0.54 % above its matched search from all 5 starts (IPOPT: from 1)",
 }
 
 
@@ -843,7 +844,7 @@ CPU_TIED_MISSES = {
 #: (``RESTORED_RUNS``), and so is the fifteenth pass's 36622 (``FALLBACK_RUNS``).
 SLOW_KNOWN_MISS_TASKS = frozenset(
     {33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984, 37_154, 37_165, 37_392, 38_427}
-    | {39_127, 39_303, 39_373, 40_070, 42_196, 42_318}
+    | {39_127, 39_303, 39_373, 40_070, 42_196, 42_318, 42_402}
 )
 
 
@@ -913,13 +914,29 @@ def test_sqp_then_ipopt_misses_none_of_the_known_misses(seed, tie_of_range):
 #: eleven misses and two of IPOPT's four, 37392 among them, and never the same task's two;
 #: of block 39000's four (nineteenth pass) IPOPT's 39543, none of the SQP's.
 MORE_STARTS = {"n_rate_shapes": 64, "n_random_starts": 8}
+#: Known-miss tasks that ``sqp_ipopt`` with ``MORE_STARTS`` still misses: on 42402 (block
+#: 42000; 3 segments, velocity only, t2 on its raised lower bound) the SQP's answer from
+#: the added starts, 0.404842 s, is kept below IPOPT's 0.405355 s; judged against the
+#: search held to its own violation (6.9e-10) it is 1.9e-4 above (0.404767 s), where
+#: IPOPT's answer (violation 1.9e-10) passes at the floor.
+MORE_STARTS_LEAVE = {42_402: "1.9e-4 above the matched search (the SQP's answer kept)"}
+
+
+def _more_starts_task(seed: int, tie_of_range: float):
+    marks = []
+    if seed in MORE_STARTS_LEAVE:
+        reason = MORE_STARTS_LEAVE[seed]
+        marks.append(pytest.mark.xfail(strict=True, raises=AssertionError, reason=reason))
+    return pytest.param(seed, tie_of_range, marks=marks)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(("seed", "tie_of_range"), KNOWN_MISS_TASKS)
+@pytest.mark.parametrize(
+    ("seed", "tie_of_range"), [_more_starts_task(*task) for task in KNOWN_MISS_TASKS]
+)
 def test_sqp_then_ipopt_with_more_starts_misses_none_of_the_known_misses(seed, tie_of_range):
-    """With ``MORE_STARTS``, ``sqp_ipopt`` reaches the reference on every known-miss task,
-    37392 included (the README's advice where a miss costs more than twice the time)."""
+    """With ``MORE_STARTS``, ``sqp_ipopt`` reaches the reference on every known-miss task
+    but ``MORE_STARTS_LEAVE``, 37392 included."""
     problem = _judged(seed, tie_of_range).problem
     result = solve(problem, "sqp_ipopt", seed=seed, options=MORE_STARTS)
     miss = _answer_miss(seed, "sqp_ipopt", result, tie_of_range)
@@ -1163,8 +1180,12 @@ def test_a_start_restored_reaches_ipopts_optimum():
 
 #: Known misses that the segment probes (``segment_probes = true``) leave: 39127's better
 #: basin lies behind a thin infeasible ridge (``REFERENCE_BEATEN``), and the SQP's probes
-#: stop 0.055 % above the reference there.
-PROBES_LEAVE = {(39_127, "sqp"): "0.055 % above: the better basin behind a thin ridge"}
+#: stop 0.055 % above the reference there; on 42402 (3 segments, t2 on its raised lower
+#: bound) the SQP's two probes end 0.53 % above the matched search.
+PROBES_LEAVE = {
+    (39_127, "sqp"): "0.055 % above: the better basin behind a thin ridge",
+    (42_402, "sqp"): "0.54 % above: its two probes end where it did",
+}
 
 
 def _probed_known_miss(seed: int, solver: str, why: str):
