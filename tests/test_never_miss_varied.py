@@ -269,6 +269,15 @@ History of the runs:
 - Twenty-second pass, the same CPU: block 41000 on e455756, two processes from a git
   worktree, each shard's last tasks judged backwards by a scratch loop over
   ``_miss``: no miss of either solver.
+- Twenty-third pass, the same CPU: segment probes (``segment_probes``: the solver again
+  from its answer with each t_k in turn on its lower bound, the lower kept) fix every
+  known miss but the SQP's 39127 and 42402 (``test_segment_probes_fix_the_known_misses``,
+  ``PROBES_LEAVE``). Block 42000 on 7177af8 (tests only changed since), two processes
+  from a git worktree sharing the tasks by ``DELTA_OCP_TASK_CLAIMS``: IPOPT's 42196 (10
+  segments, v + a, 7.9 % above from all five starts, its optimum's t2 on the raised
+  lower bound), the SQP's 42318 (16 segments, v + j, 6.7 % above) and 42402 (3
+  segments, velocity only, 0.54 % above its matched search; ``sqp_ipopt`` with
+  ``MORE_STARTS`` misses it too, ``MORE_STARTS_LEAVE``).
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);

@@ -6,10 +6,12 @@ misses differ from the reference's optimum mostly in one or two segments: the be
 optimum makes a segment short, often onto its (raised) lower time bound, a basin that
 none of the default starts enters (IPOPT's barrier keeps its iterates off the bounds).
 A probe starts the same solver from its certified answer with t_k set to its lower bound,
-for every k in turn (n more local runs, no other start); the lower certified answer of
-the two phases is kept, so the answer is never worse than without probes, and where no
-probe certifies lower it is the same vector to the bit. Off by default
-(``segment_probes = false``): it costs n more local runs, about 1.5-5x the solve.
+for every k off it in turn (one more local run each, no other start); the lower
+certified answer of the two phases is kept, so the answer is never worse than without
+probes, and where no probe certifies lower it is the same vector to the bit. Off by
+default (``segment_probes = false``) for its cost: 1.40x (IPOPT) and 1.47x (SQP) the time
+on the paper's four cases, 1.54x and 1.12x on the default run's twelve varied tasks, and
+2.4-5x IPOPT's on a long known-miss task (``benchmarks/bench_known_miss_starts.py``).
 """
 
 from __future__ import annotations
