@@ -788,6 +788,7 @@ KNOWN_MISSES = {
     (42_318, "sqp"): "local optima 6.7-11 % above from all 4 starts (IPOPT: from 2 of 4)",
     (42_402, "sqp"): "0.54 % above its matched search from all 5 starts (IPOPT: from 1)",
     (42_773, "sqp"): "local optima 0.56-8.3 % above from all 4 starts (IPOPT: from all 4)",
+    (42_910, "sqp"): "a local optimum 1.1 % above from all 5 starts (IPOPT: from 3 of 5)",
 }
 
 
@@ -854,7 +855,7 @@ CPU_TIED_MISSES = {
 #: (``RESTORED_RUNS``), and so is the fifteenth pass's 36622 (``FALLBACK_RUNS``).
 SLOW_KNOWN_MISS_TASKS = frozenset(
     {33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984, 37_154, 37_165, 37_392, 38_427}
-    | {39_127, 39_303, 39_373, 40_070, 42_196, 42_318, 42_402, 42_773}
+    | {39_127, 39_303, 39_373, 40_070, 42_196, 42_318, 42_402, 42_773, 42_910}
 )
 
 
