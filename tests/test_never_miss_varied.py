@@ -39,14 +39,14 @@ of the limits, above it there (``floor_judgement``): near a degenerate or
 ill-conditioned constraint the reference's 1e-9 of tolerance alone can be worth more
 than 1e-7 of time.
 
-``pytest -m slow -k varied_tasks_1000`` runs twelve blocks of 1,000 tasks (seeds
-30000-41999; ``-k "varied_tasks_1000 and 31000"`` one of them);
+``pytest -m slow -k varied_tasks_1000`` runs thirteen blocks of 1,000 tasks (seeds
+30000-42999; ``-k "varied_tasks_1000 and 31000"`` one of them);
 ``-k cpu_tied_varied`` judges only each block's CPU-tied tasks (``CPU_TIE``: those whose
 generation hangs on the CPU's rounding), to judge the blocks again on a new CPU;
 ``DELTA_OCP_TASK_SHARD=i/k``, ``DELTA_OCP_TASK_CLAIMS=dir`` and ``DELTA_OCP_TASK_LOG=path``
 work as in ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
-**In 12,000 tasks IPOPT missed 4 and the SQP 14, both on one task (37392)** (each block
+**In 13,000 tasks IPOPT missed 5 and the SQP 18, both on one task (37392)** (each block
 as the CPU that judged it builds it; the CPU-tied tasks of the first four judged again
 on the sixth block's CPU add one SQP miss; on the fifteenth pass's CPU that task was
 missed by both until IPOPT's fallback starts). The seventh block, 36000, had one SQP
@@ -55,7 +55,8 @@ eighth, 37000, added IPOPT 1 and the SQP 3, one task of them missed by both; the
 ninth, 38000, the SQP 1; the tenth, 39000, IPOPT 1 (since fixed by its fallback
 starts, ``IPOPT_FALLBACK_RUNS``) and the SQP 3, and on one of its tasks (39127,
 ``REFERENCE_BEATEN``) the reference itself is beaten; the eleventh, 40000, the SQP 1;
-the twelfth, 41000, none.
+the twelfth, 41000, none; the thirteenth, 42000, IPOPT 1 and the SQP 4. With
+``segment_probes`` every known miss but the SQP's 39127 and 42402 is fixed.
 History of the runs:
 
 - First run (the loose solves then the SQP's, so a few tasks differ): 10 misses, the
@@ -275,9 +276,12 @@ History of the runs:
   ``PROBES_LEAVE``). Block 42000 on 7177af8 (tests only changed since), two processes
   from a git worktree sharing the tasks by ``DELTA_OCP_TASK_CLAIMS``: IPOPT's 42196 (10
   segments, v + a, 7.9 % above from all five starts, its optimum's t2 on the raised
-  lower bound), the SQP's 42318 (16 segments, v + j, 6.7 % above) and 42402 (3
+  lower bound), the SQP's 42318 (16 segments, v + j, 6.7 % above), 42402 (3
   segments, velocity only, 0.54 % above its matched search; ``sqp_ipopt`` with
-  ``MORE_STARTS`` misses it too, ``MORE_STARTS_LEAVE``).
+  ``MORE_STARTS`` misses it too, ``MORE_STARTS_LEAVE``), 42773 (7 segments, v + a,
+  0.56 % above from all four starts) and 42910 (9 segments, v + j, 1.1 % above from all
+  five starts); IPOPT reaches the reference on the SQP's four, the SQP on IPOPT's one,
+  so ``sqp_ipopt`` misses none of them.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
@@ -701,9 +705,9 @@ def test_every_kind_of_constraint_binds_in_the_default_tasks():
 #: the eighth the second and third, the tenth and eleventh passes the fourth, the
 #: twelfth the fifth, the thirteenth the sixth, the fourteenth the seventh, the
 #: seventeenth the eighth, the eighteenth the ninth, the nineteenth the tenth, the
-#: twenty-first the eleventh, the twenty-second the twelfth (``-k "varied_tasks_1000
-#: and 31000"`` runs one block alone).
-SLOW_BLOCKS = tuple(range(30_000, 42_000, 1_000))
+#: twenty-first the eleventh, the twenty-second the twelfth, the twenty-third the
+#: thirteenth (``-k "varied_tasks_1000 and 31000"`` runs one block alone).
+SLOW_BLOCKS = tuple(range(30_000, 43_000, 1_000))
 
 
 @pytest.mark.slow
@@ -815,8 +819,8 @@ CPU = _cpu_name()
 #: known misses and the restored tasks were judged again (``-k "known_misses or
 #: restored"``) and block 36000 from task 36497 on.
 ZEN5 = "AuthenticAMD 26 2"
-#: The seventeenth to twenty-second passes' CPU, an AMD EPYC of family 25, model 1 (Zen 3),
-#: on which blocks 37000 to 41000 were judged.
+#: The seventeenth to twenty-third passes' CPU, an AMD EPYC of family 25, model 1 (Zen 3),
+#: on which blocks 37000 to 42000 were judged.
 ZEN3 = "AuthenticAMD 25 1"
 #: Known misses that are not misses on some CPUs: on ZEN5 IPOPT reaches 34629's better
 #: optimum.
