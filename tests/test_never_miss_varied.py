@@ -867,13 +867,25 @@ def _slow_if_listed(seed: int) -> list:
     return [pytest.mark.slow] if seed in SLOW_KNOWN_MISS_TASKS else []
 
 
+def _expected_miss(reason: str):
+    """A strict expected failure: the miss must happen, so a fix fails the run until the
+    table that lists it is updated."""
+    return pytest.mark.xfail(strict=True, raises=AssertionError, reason=reason)
+
+
+def _solver_task(seed: int, solver: str, expected_miss: str | None):
+    """One known-miss task and solver as a test case, slow if listed, and a strict
+    expected failure when ``expected_miss`` gives the reason."""
+    marks = _slow_if_listed(seed)
+    if expected_miss is not None:
+        marks.append(_expected_miss(expected_miss))
+    return pytest.param(seed, solver, marks=marks, id=f"{seed}-{solver}")
+
+
 def _known_miss(seed: int, solver: str, why: str):
     """A strict expected failure where the miss is expected on this CPU, else a test that
     the solver reaches the reference."""
-    marks = _slow_if_listed(seed)
-    if _missed_here((seed, solver)):
-        marks.append(pytest.mark.xfail(strict=True, raises=AssertionError, reason=why))
-    return pytest.param(seed, solver, marks=marks, id=f"{seed}-{solver}")
+    return _solver_task(seed, solver, why if _missed_here((seed, solver)) else None)
 
 
 @pytest.mark.parametrize(
@@ -908,7 +920,7 @@ def _both_known(seed: int, tie_of_range: float):
         (seed, solver) in table and _missed_here((seed, solver)) for solver in ("sqp", "ipopt")
     )
     why = "both solvers miss it on this CPU"
-    marks = [pytest.mark.xfail(strict=True, raises=AssertionError, reason=why)] if both else []
+    marks = [_expected_miss(why)] if both else []
     return pytest.param(seed, tie_of_range, marks=[*marks, *_slow_if_listed(seed)])
 
 
@@ -938,10 +950,7 @@ MORE_STARTS_LEAVE = {42_402: "1.9e-4 above the matched search (the SQP's answer 
 
 
 def _more_starts_task(seed: int, tie_of_range: float):
-    marks = []
-    if seed in MORE_STARTS_LEAVE:
-        reason = MORE_STARTS_LEAVE[seed]
-        marks.append(pytest.mark.xfail(strict=True, raises=AssertionError, reason=reason))
+    marks = [_expected_miss(MORE_STARTS_LEAVE[seed])] if seed in MORE_STARTS_LEAVE else []
     return pytest.param(seed, tie_of_range, marks=marks)
 
 
@@ -980,7 +989,7 @@ def test_the_first_order_exchange_beats_the_reference_on_39127():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="a basin 3.8e-4 above")
+@_expected_miss("a basin 3.8e-4 above")
 def test_the_default_ipopt_reaches_the_first_order_optimum_of_39127():
     problem = _judged(REFERENCE_BEATEN).problem
     best = solve(problem, "ipopt", seed=REFERENCE_BEATEN, options={"slot_correction": False})
@@ -1196,23 +1205,16 @@ def test_a_start_restored_reaches_ipopts_optimum():
 #: Known misses that the segment probes (``segment_probes = true``) leave: 39127's better
 #: basin lies behind a thin infeasible ridge (``REFERENCE_BEATEN``), and the SQP's probes
 #: stop 0.055 % above the reference there; on 42402 (3 segments, t2 on its raised lower
-#: bound) the SQP's two probes end 0.53 % above the matched search.
+#: bound) the SQP's two probes end 0.54 % above the matched search.
 PROBES_LEAVE = {
     (39_127, "sqp"): "0.055 % above: the better basin behind a thin ridge",
     (42_402, "sqp"): "0.54 % above: its two probes end where it did",
 }
 
 
-def _probed_known_miss(seed: int, solver: str, why: str):
-    marks = _slow_if_listed(seed)
-    if (seed, solver) in PROBES_LEAVE:
-        reason = PROBES_LEAVE[(seed, solver)]
-        marks.append(pytest.mark.xfail(strict=True, raises=AssertionError, reason=reason))
-    return pytest.param(seed, solver, marks=marks, id=f"{seed}-{solver}")
-
-
 @pytest.mark.parametrize(
-    ("seed", "solver"), [_probed_known_miss(*key, why) for key, why in KNOWN_MISSES.items()]
+    ("seed", "solver"),
+    [_solver_task(seed, solver, PROBES_LEAVE.get((seed, solver))) for seed, solver in KNOWN_MISSES],
 )
 def test_segment_probes_fix_the_known_misses(seed, solver):
     """With ``segment_probes``, each solver reaches the reference on its known misses (but

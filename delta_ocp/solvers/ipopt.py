@@ -85,7 +85,6 @@ class IPOPTOptions:
             if name not in START_INTEGER_RANGES:
                 set_(self, name, check_int(name, getattr(self, name), minimum=low, maximum=high))
         set_(self, "slot_correction", check_bool("slot_correction", self.slot_correction))
-        set_(self, "segment_probes", check_bool("segment_probes", self.segment_probes))
         validate_start_policy(self)
 
 

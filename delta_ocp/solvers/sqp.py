@@ -16,7 +16,7 @@ import numpy as np
 from ..check.certificate import FEASIBILITY_TOLERANCE
 from ..problem import SegmentTimeProblem
 from ..result import RawSolution
-from .options import check_bool, check_int
+from .options import check_int
 from .registry import SolverSpec
 from .segment_probes import solve_with_probes
 from .starts import DEFAULT_SCALED_SAMPLES, FALLBACK_RANDOM_STARTS, validate_start_policy
@@ -60,8 +60,6 @@ class SQPOptions:
         low, high = MAX_ITERATIONS_RANGE
         checked = check_int("max_iterations", self.max_iterations, minimum=low, maximum=high)
         object.__setattr__(self, "max_iterations", checked)
-        probes = check_bool("segment_probes", self.segment_probes)
-        object.__setattr__(self, "segment_probes", probes)
         validate_start_policy(self)
 
 

@@ -19,7 +19,6 @@ from dataclasses import asdict, dataclass
 
 from ..problem import SegmentTimeProblem
 from ..result import OptimizationResult, RawSolution, SolverStatus
-from .options import check_bool
 from .registry import SolverSpec
 from .registry import solve as certified_solve
 from .starts import DEFAULT_SCALED_SAMPLES, FALLBACK_RANDOM_STARTS, validate_start_policy
@@ -54,8 +53,6 @@ class SQPThenIPOPTOptions:
 
     def __post_init__(self) -> None:
         validate_start_policy(self)
-        probes = check_bool("segment_probes", self.segment_probes)
-        object.__setattr__(self, "segment_probes", probes)
 
 
 def _chosen(sqp: OptimizationResult, ipopt: OptimizationResult) -> tuple[str, OptimizationResult]:

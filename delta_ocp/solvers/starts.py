@@ -228,8 +228,9 @@ def validate_start_policy(options) -> None:
 
     The fields are those of :func:`start_rows`: ``starts``, ``n_scaled_samples``,
     ``n_rate_shapes``, ``include_upper_start`` and ``n_random_starts`` (the ipopt and
-    sqp options), and ``n_fallback_starts`` (:func:`fallback_start_rows`). Raises
-    OptionsError naming the field, or when no start is left.
+    sqp options), ``n_fallback_starts`` (:func:`fallback_start_rows`) and
+    ``segment_probes`` (:mod:`.segment_probes`). Raises OptionsError naming the field, or
+    when no start is left.
     """
     set_ = object.__setattr__
     for name, (low, high) in START_INTEGER_RANGES.items():
@@ -239,6 +240,7 @@ def validate_start_policy(options) -> None:
         "include_upper_start",
         check_bool("include_upper_start", options.include_upper_start),
     )
+    set_(options, "segment_probes", check_bool("segment_probes", options.segment_probes))
     set_(options, "starts", check_start_vectors(options.starts))
     no_start = options.n_scaled_samples == options.n_rate_shapes == options.n_random_starts == 0
     if no_start and options.starts is None and not options.include_upper_start:
