@@ -2,20 +2,21 @@
 
 Run: python benchmarks/bench_known_miss_starts.py [--variant NAME=JSON ...] [--seeds S ...]
                                                   [--repeats 3] [--parts judge cost]
+                                                  [--cost-problems paper varied]
 
 The tasks, the reference and the judgement are those of the slow test
 ``tests/test_never_miss_varied.py`` (imported from there, so they cannot drift
 apart): for every task of ``KNOWN_MISSES`` (and the CPU-tied ``CPU_TIED_MISSES``,
 built with the tie rule) the script judges both certified solvers, ``ipopt`` and
-``sqp`` (``--solvers``: also ``sqp_ipopt``, which misses a task only where both
-do), at their defaults and with each variant's options (a mapping of the
-solver's ``Options`` fields, shared by both solvers: ``n_random_starts``,
-``n_rate_shapes``, ``n_scaled_samples``, ...). One key is the script's own:
-``"pso_starts": k`` adds the answers of k improved PSO runs at the paper's settings
-(20 x 200) to the solver's ``starts``, on seeds of their own (the run's seed plus
-``PSO_SEED_OFFSET + i``, so never the swarm of the test's reference, which runs on the
-task's seed); their time counts in the policy's. A variant "fixes" a known miss when
-the test's ``_answer_miss`` passes its answer.
+``sqp`` (``--solvers``: also ``sqp_ipopt``, which without its segment probes misses a
+task only where both do, so its known misses are those of both), at their defaults and
+with each variant's options (a mapping of the solver's ``Options`` fields, shared by
+both solvers: ``n_random_starts``, ``n_rate_shapes``, ``n_scaled_samples``, ...). One
+key is the script's own: ``"pso_starts": k`` adds the answers of k improved PSO runs
+at the paper's settings (20 x 200) to the solver's ``starts``, on seeds of their own
+(the run's seed plus ``PSO_SEED_OFFSET + i``, so never the swarm of the test's
+reference, which runs on the task's seed); their time counts in the policy's. A
+variant "fixes" a known miss when the test's ``_answer_miss`` passes its answer.
 
 Fixing a miss is half of the question: a start policy is paid on every task. The
 ``cost`` part (run by default, beside ``judge``) times each solver at its default and
@@ -42,7 +43,7 @@ from bench_ipopt import PAPER_CASES
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 SOLVERS = ("ipopt", "sqp")
-#: The solvers ``--solvers`` may name; ``sqp_ipopt`` misses a task only where both miss.
+#: The solvers ``--solvers`` may name; ``sqp_ipopt`` without probes misses only where both miss.
 KNOWN_SOLVERS = (*SOLVERS, "sqp_ipopt")
 #: The default variants; the last is the test module's ``MORE_STARTS`` (added in main).
 DEFAULT_VARIANTS = {
@@ -170,6 +171,13 @@ def main() -> None:
         default=("judge", "cost"),
         help="judge the known misses, time the policies, or both (the default)",
     )
+    parser.add_argument(
+        "--cost-problems",
+        nargs="+",
+        choices=("paper", "varied"),
+        default=("paper", "varied"),
+        help="the problems the cost part times: the paper's cases, the varied tasks, or both",
+    )
     args = parser.parse_args()
 
     warnings.simplefilter("ignore", RuntimeWarning)
@@ -190,13 +198,15 @@ def main() -> None:
             print(f"  {name:14s} fixed {fixed}, made {made}")
     if "cost" not in args.parts:
         return
-    paper = [(paper_problem(**kwargs), 0) for kwargs in PAPER_CASES.values()]
-    default_tasks = [(varied.varied_task(seed), seed) for seed in varied.DEFAULT_SEEDS]
     print(f"\ncost, median of {args.repeats} alternated solves per problem:")
-    print(" the paper's four cases")
-    cost(solve, args.solvers, paper, variants, args.repeats)
-    print(" the default run's twelve varied tasks")
-    cost(solve, args.solvers, default_tasks, variants, args.repeats)
+    if "paper" in args.cost_problems:
+        paper = [(paper_problem(**kwargs), 0) for kwargs in PAPER_CASES.values()]
+        print(" the paper's four cases")
+        cost(solve, args.solvers, paper, variants, args.repeats)
+    if "varied" in args.cost_problems:
+        default_tasks = [(varied.varied_task(seed), seed) for seed in varied.DEFAULT_SEEDS]
+        print(" the default run's twelve varied tasks")
+        cost(solve, args.solvers, default_tasks, variants, args.repeats)
 
 
 if __name__ == "__main__":

@@ -911,26 +911,35 @@ KNOWN_MISS_TASKS = sorted(
 )
 
 
-def _both_known(seed: int, tie_of_range: float):
-    """A task of the known misses; a strict expected failure where both solvers miss it
-    on this CPU (37392 of block 37000, the one such task; 33580 as its tie rule builds it
-    was one on ZEN5 until IPOPT's fallback starts)."""
+def _both_known(seed: int, tie_of_range: float, probes: bool):
+    """A task of the known misses; without the SQP's probes a strict expected failure
+    where both solvers miss it on this CPU (37392 of block 37000, the one such task;
+    33580 as its tie rule builds it was one on ZEN5 until IPOPT's fallback starts)."""
     table = CPU_TIED_MISSES if tie_of_range else KNOWN_MISSES
     both = all(
         (seed, solver) in table and _missed_here((seed, solver)) for solver in ("sqp", "ipopt")
     )
     why = "both solvers miss it on this CPU"
-    marks = [_expected_miss(why)] if both else []
-    return pytest.param(seed, tie_of_range, marks=[*marks, *_slow_if_listed(seed)])
+    marks = [_expected_miss(why)] if both and not probes else []
+    return pytest.param(
+        seed,
+        tie_of_range,
+        probes,
+        marks=[*marks, *_slow_if_listed(seed)],
+        id=f"{seed}-{tie_of_range}-{'sqp_probes' if probes else 'no_probes'}",
+    )
 
 
 @pytest.mark.parametrize(
-    ("seed", "tie_of_range"), [_both_known(*task) for task in KNOWN_MISS_TASKS]
+    ("seed", "tie_of_range", "probes"),
+    [_both_known(*task, probes) for task in KNOWN_MISS_TASKS for probes in (True, False)],
 )
-def test_sqp_then_ipopt_misses_none_of_the_known_misses(seed, tie_of_range):
+def test_sqp_then_ipopt_misses_none_of_the_known_misses(seed, tie_of_range, probes):
     """``sqp_ipopt`` (both solvers, the lower answer kept) reaches the reference on
-    every task where one of them misses (just judged, so cached)."""
-    result = solve(_judged(seed, tie_of_range).problem, "sqp_ipopt", seed=seed)
+    every task where one of them misses (just judged, so cached); with the SQP's
+    segment probes (its default) on the one task both miss as well."""
+    problem = _judged(seed, tie_of_range).problem
+    result = solve(problem, "sqp_ipopt", seed=seed, options={"sqp_probes": probes})
     miss = _answer_miss(seed, "sqp_ipopt", result, tie_of_range)
     assert miss is None, miss
 
@@ -962,7 +971,10 @@ def test_sqp_then_ipopt_with_more_starts_misses_none_of_the_known_misses(seed, t
     """With ``MORE_STARTS``, ``sqp_ipopt`` reaches the reference on every known-miss task
     but ``MORE_STARTS_LEAVE``, 37392 included."""
     problem = _judged(seed, tie_of_range).problem
-    result = solve(problem, "sqp_ipopt", seed=seed, options=MORE_STARTS)
+    # more starts alone, the other remedy: without the SQP's probes (the default since
+    # the twenty-fourth pass), as this test ran before them
+    options = {**MORE_STARTS, "sqp_probes": False}
+    result = solve(problem, "sqp_ipopt", seed=seed, options=options)
     miss = _answer_miss(seed, "sqp_ipopt", result, tie_of_range)
     assert miss is None, miss
 

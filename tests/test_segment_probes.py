@@ -50,13 +50,38 @@ def test_probes_keep_the_default_answer_where_none_is_lower(solver, case):
     assert probes["n_probes"] == int(np.sum(default.x > problem.time_bounds_s[0] * (1 + 1e-6)))
 
 
-def test_sqp_ipopt_passes_the_probes_to_both():
+@pytest.mark.parametrize(
+    ("options", "probed"),
+    [
+        ({}, {"sqp"}),  # the default: the SQP's probes
+        ({"segment_probes": True}, {"sqp", "ipopt"}),
+        ({"segment_probes": True, "sqp_probes": False}, {"sqp", "ipopt"}),
+        ({"sqp_probes": False}, set()),
+    ],
+)
+def test_sqp_ipopt_probes_the_sqp_by_default(options, probed):
     problem = paper_problem()
-    result = solve(problem, "sqp_ipopt", seed=0, options={"segment_probes": True})
+    result = solve(problem, "sqp_ipopt", seed=0, options=options)
     assert result.success
     assert result.info["chosen"] in {"sqp", "ipopt"}
-    default = solve(problem, "sqp_ipopt", seed=0)
-    np.testing.assert_array_equal(result.x, default.x)
+    assert {key for key in ("sqp", "ipopt") if f"{key}_probes_kept" in result.info} == probed
+    assert all(result.info[f"{key}_probes_kept"] == "first" for key in probed)
+    without = solve(problem, "sqp_ipopt", seed=0, options={"sqp_probes": False})
+    np.testing.assert_array_equal(result.x, without.x)  # one optimum: no probe is lower
+
+
+@pytest.mark.parametrize("solver", ["sqp", "ipopt"])
+def test_no_probe_where_every_segment_is_on_its_lower_bound(solver):
+    # 10 rad/s binds with two segments above 0.05 s; ten times the limit leaves the box's
+    # lower corner feasible, so it is the optimum and there is no segment to probe.
+    problem = paper_problem(max_velocity_rad_s=100.0)
+    default = solve(problem, solver, seed=1)
+    probed = solve(problem, solver, seed=1, options={"segment_probes": True})
+    np.testing.assert_array_equal(default.x, [0.05] * 4)
+    np.testing.assert_array_equal(probed.x, default.x)
+    assert probed.info["segment_probes"]["n_probes"] == 0
+    assert probed.info["segment_probes"]["kept"] == "first"
+    assert "no probes (every t_k on its lower bound)" in probed.message
 
 
 @pytest.mark.parametrize("solver", ["sqp", "ipopt", "sqp_ipopt"])

@@ -3,7 +3,8 @@
 Its reach on the tasks where one solver alone misses is tested against the varied
 run's independent reference (``test_never_miss_varied``), its paper optima beside the
 SQP's (``test_sqp``, with the error on a family neither can solve); here: never worse than
-either solver alone, the verdict of an infeasible box, and its options.
+either solver alone (the SQP's segment probes on by default), the verdict of an
+infeasible box, and its options.
 """
 
 from __future__ import annotations
@@ -19,17 +20,22 @@ from delta_ocp.solvers.registry import solve, solver_spec
 
 
 def test_never_worse_than_either_solver_alone():
-    """Seeded random tasks: the answer is the lower of the two, bit for bit."""
+    """Seeded random tasks: the answer is the lower of the SQP's with its segment probes
+    and IPOPT's, bit for bit, so never above either solver's default answer."""
     rng = np.random.default_rng(2025)
     for seed in range(4):
         problem = random_problem(rng)
         both = solve(problem, "sqp_ipopt", seed=seed)
-        alone = [solve(problem, name, seed=seed) for name in ("sqp", "ipopt")]
+        sqp = solve(problem, "sqp", seed=seed, options={"segment_probes": True})
+        defaults = [solve(problem, name, seed=seed) for name in ("sqp", "ipopt")]
         assert both.success, both.message
         assert independent_violation(problem, both.x) <= 1e-9 + 1e-11
-        assert both.fun == min(r.fun for r in alone if r.success)
+        assert both.fun == min(r.fun for r in (sqp, defaults[1]) if r.success)
+        assert both.fun <= min(r.fun for r in defaults if r.success)
         assert both.info["chosen"] in {"sqp", "ipopt"}
-        assert both.info["sqp_total_s"] == alone[0].fun
+        assert both.info["sqp_total_s"] == sqp.fun
+        assert both.info["ipopt_total_s"] == defaults[1].fun
+        assert both.info["sqp_probes_kept"] in {"first", "probe"}
 
 
 def test_infeasible_box_is_ipopts_verdict():
@@ -44,7 +50,12 @@ def test_infeasible_box_is_ipopts_verdict():
 
 @pytest.mark.parametrize(
     ("field", "value"),
-    [("n_random_starts", -1), ("include_upper_start", "yes"), ("max_iterations", 5)],
+    [
+        ("n_random_starts", -1),
+        ("include_upper_start", "yes"),
+        ("max_iterations", 5),
+        ("sqp_probes", 1),
+    ],
 )
 def test_bad_options_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):

@@ -9,9 +9,10 @@ A probe starts the same solver from its certified answer with t_k set to its low
 for every k off it in turn (one more local run each, no other start); the lower
 certified answer of the two phases is kept, so the answer is never worse than without
 probes, and where no probe certifies lower it is the same vector to the bit. Off by
-default (``segment_probes = false``) for its cost: 1.40x (IPOPT) and 1.47x (SQP) the time
+default in ``ipopt`` and ``sqp`` for its cost: 1.40x (IPOPT) and 1.47x (SQP) the time
 on the paper's four cases, 1.54x and 1.12x on the default run's twelve varied tasks, and
-2.4-5x IPOPT's on a long known-miss task (``benchmarks/bench_known_miss_starts.py``).
+2.4-5x IPOPT's on a long known-miss task (``benchmarks/bench_known_miss_starts.py``);
+``sqp_ipopt``, the entry chosen for reach, runs its SQP with them (:mod:`.sqp_ipopt`).
 """
 
 from __future__ import annotations
@@ -77,25 +78,33 @@ def solve_with_probes(
     message = f"{first.message}; segment probes: {rows.shape[0]} starts, " + (
         f"{second.fun:.9g} s kept (was {first.fun:.9g} s)" if lower else "none lower"
     )
-    raw = _as_raw(problem, best, first, message, extra=second)
-    raw.info["segment_probes"] = {
-        "n_probes": int(rows.shape[0]),
-        "first_total_s": float(first.fun),
-        "probe_total_s": float(second.fun) if second.success else float("nan"),
-        "kept": "probe" if lower else "first",
-    }
-    return raw
+    return _as_raw(problem, best, first, message, extra=second, n_probes=rows.shape[0])
 
 
 def _as_raw(
-    problem, best: OptimizationResult, first: OptimizationResult, message: str, extra=None
+    problem,
+    best: OptimizationResult,
+    first: OptimizationResult,
+    message: str,
+    extra: OptimizationResult | None = None,
+    n_probes: int = 0,
 ) -> RawSolution:
     """``best``'s times as a raw solution (the registry certifies them again), with the
-    iterations of both phases and the first phase's infeasibility verdict."""
+    iterations of both phases, the first phase's infeasibility verdict and, in ``info``,
+    what the probes did (``n_probes`` 0: none ran, the first phase's answer kept)."""
     phases = [first] if extra is None else [first, extra]
     nit = sum(int(result.nit) for result in phases)
     nfev = sum(int(result.nfev) for result in phases)
-    info = {"first_info": dict(first.info)}
+    probed = extra is not None and extra.success
+    info = {
+        "first_info": dict(first.info),
+        "segment_probes": {
+            "n_probes": int(n_probes),
+            "first_total_s": float(first.fun),
+            "probe_total_s": float(extra.fun) if probed else float("nan"),
+            "kept": "probe" if best is extra else "first",
+        },
+    }
     if best.status is SolverStatus.SOLVER_ERROR or not np.all(np.isfinite(best.x)):
         return RawSolution.failure(message, info=info)
     return RawSolution.from_segment_times(
