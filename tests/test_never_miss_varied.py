@@ -793,6 +793,12 @@ KNOWN_MISSES = {
     (42_402, "sqp"): "0.54 % above its matched search from all 5 starts (IPOPT: from 1)",
     (42_773, "sqp"): "local optima 0.56-8.3 % above from all 4 starts (IPOPT: from all 4)",
     (42_910, "sqp"): "a local optimum 1.1 % above from all 5 starts (IPOPT: from 3 of 5)",
+    (43_031, "sqp"): "a local optimum 1.7 % above from all 5 starts (IPOPT: from 2 of 5)",
+    (43_042, "ipopt"): "a local optimum 0.48 % above from all 5 starts (the SQP: from 1)",
+    (43_089, "sqp"): "a local optimum 0.039 % above from all 5 starts (IPOPT's too)",
+    (43_089, "ipopt"): "a local optimum 0.039 % above from every start (the SQP's too)",
+    (43_226, "sqp"): "a local optimum 3.8 % above from all 5 starts (IPOPT: from 2 of 5)",
+    (43_236, "sqp"): "local optima 2.2-7.9 % above from all 5 starts (IPOPT: from all 5)",
 }
 
 
@@ -860,6 +866,7 @@ CPU_TIED_MISSES = {
 SLOW_KNOWN_MISS_TASKS = frozenset(
     {33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984, 37_154, 37_165, 37_392, 38_427}
     | {39_127, 39_303, 39_373, 40_070, 42_196, 42_318, 42_402, 42_773, 42_910}
+    | {43_031, 43_042, 43_089, 43_226, 43_236}
 )
 
 
@@ -913,8 +920,9 @@ KNOWN_MISS_TASKS = sorted(
 
 def _both_known(seed: int, tie_of_range: float, probes: bool):
     """A task of the known misses; without the SQP's probes a strict expected failure
-    where both solvers miss it on this CPU (37392 of block 37000, the one such task;
-    33580 as its tie rule builds it was one on ZEN5 until IPOPT's fallback starts)."""
+    where both solvers miss it on this CPU (37392 of block 37000 and 43089 of block
+    43000; 33580 as its tie rule builds it was one on ZEN5 until IPOPT's fallback
+    starts)."""
     table = CPU_TIED_MISSES if tie_of_range else KNOWN_MISSES
     both = all(
         (seed, solver) in table and _missed_here((seed, solver)) for solver in ("sqp", "ipopt")
