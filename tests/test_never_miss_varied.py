@@ -282,6 +282,14 @@ History of the runs:
   0.56 % above from all four starts) and 42910 (9 segments, v + j, 1.1 % above from all
   five starts); IPOPT reaches the reference on the SQP's four, the SQP on IPOPT's one,
   so ``sqp_ipopt`` misses none of them.
+- Twenty-fourth pass, the same CPU: ``sqp_ipopt`` runs its SQP with the segment probes
+  by default (``sqp_probes``). Block 43000 on 6413322 (the pass changed no code of
+  ``ipopt`` or ``sqp``), two processes from a git worktree sharing the tasks: IPOPT 2
+  misses, the SQP 6: 43089 (12 segments, all three rates) missed by both, 0.039 %
+  above from every start of each, the second such task after 37392; IPOPT's 43042 (13
+  segments, v + j, 0.48 %); the SQP's 43031, 43226, 43236, 43682 and 43937 (14, 14, 3,
+  15 and 15 segments; 1.7-3.8 %). The probes fix all eight, so ``sqp_ipopt`` misses
+  none of the block.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
@@ -706,8 +714,9 @@ def test_every_kind_of_constraint_binds_in_the_default_tasks():
 #: twelfth the fifth, the thirteenth the sixth, the fourteenth the seventh, the
 #: seventeenth the eighth, the eighteenth the ninth, the nineteenth the tenth, the
 #: twenty-first the eleventh, the twenty-second the twelfth, the twenty-third the
-#: thirteenth (``-k "varied_tasks_1000 and 31000"`` runs one block alone).
-SLOW_BLOCKS = tuple(range(30_000, 43_000, 1_000))
+#: thirteenth, the twenty-fourth the fourteenth (``-k "varied_tasks_1000 and 31000"``
+#: runs one block alone).
+SLOW_BLOCKS = tuple(range(30_000, 44_000, 1_000))
 
 
 @pytest.mark.slow
@@ -799,6 +808,8 @@ KNOWN_MISSES = {
     (43_089, "ipopt"): "a local optimum 0.039 % above from every start (the SQP's too)",
     (43_226, "sqp"): "a local optimum 3.8 % above from all 5 starts (IPOPT: from 2 of 5)",
     (43_236, "sqp"): "local optima 2.2-7.9 % above from all 5 starts (IPOPT: from all 5)",
+    (43_682, "sqp"): "a local optimum 2.9 % above from all 5 starts (IPOPT: from 3 of 5)",
+    (43_937, "sqp"): "a local optimum 2.3 % above from all 5 starts (IPOPT: from 1 of 5)",
 }
 
 
@@ -866,7 +877,7 @@ CPU_TIED_MISSES = {
 SLOW_KNOWN_MISS_TASKS = frozenset(
     {33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984, 37_154, 37_165, 37_392, 38_427}
     | {39_127, 39_303, 39_373, 40_070, 42_196, 42_318, 42_402, 42_773, 42_910}
-    | {43_031, 43_042, 43_089, 43_226, 43_236}
+    | {43_031, 43_042, 43_089, 43_226, 43_236, 43_682, 43_937}
 )
 
 

@@ -1,10 +1,11 @@
 """Both certified segment-time solvers on one task, the lower certified answer kept.
 
 The SQP on exact peaks (``sqp``) and IPOPT (``ipopt``) each end in a local optimum
-above the reference now and then (varied never-miss run: IPOPT 5 and the SQP 18 of
-13,000 tasks, and one SQP miss more among its CPU-tied tasks judged on another CPU), but
-both on only one task of that run (37392, where every start of both ends in the same
-local optimum): from the same starts their paths mostly lead into different basins.
+above the reference now and then (varied never-miss run: IPOPT 7 and the SQP 24 of
+14,000 tasks, and one SQP miss more among its CPU-tied tasks judged on another CPU), but
+both on only two tasks of that run (37392 and 43089, where every start of both ends in
+the same local optimum): from the same starts their paths mostly lead into different
+basins.
 This solver runs both, each exactly as its own registry
 entry does (same start policy, same seed), and keeps the cheaper certified answer, so
 it is never worse than either. IPOPT is not also started from the SQP's answer: that
@@ -15,10 +16,11 @@ Unlike ``sqp`` alone, it runs the SQP with its segment probes by default
 (``sqp_probes``; :mod:`.segment_probes`: the solver again from its certified answer with
 each t_k in turn on its lower bound, a probe's answer kept only if certified lower),
 since it is the entry chosen for reach: with them the SQP reaches the reference on
-37392 too, so no task of the varied run is missed by this solver, and probes only ever
-lower an answer, so no task it reached before is lost. The SQP's probes, not IPOPT's:
-both fix 37392, and the SQP's cost a few SQP runs (1.11x the time on the paper's cases),
-IPOPT's about half as much again (1.68x with both; the README, "Which to use when").
+37392 and 43089 too, so no task of the varied run is missed by this solver, and probes
+only ever lower an answer, so no task it reached before is lost. The SQP's probes, not
+IPOPT's: both fix those two, and the SQP's cost a few SQP runs (1.11x the time on the
+paper's cases), IPOPT's about half as much again (1.68x with both; the README, "Which to
+use when").
 ``segment_probes = true`` probes with both; ``sqp_probes = false`` runs the two solves
 alone, about 1.1-1.3x IPOPT's time (``bench_sqp.py --both``).
 """
@@ -53,8 +55,8 @@ class SQPThenIPOPTOptions:
     segment_probes : bool, each solver then starts again from its certified answer with
         each t_k in turn on its lower bound (:mod:`.segment_probes`)
     sqp_probes : bool, the SQP's segment probes even where ``segment_probes`` is false
-        (on here, off in the ``sqp`` entry: a few SQP runs, and they reach the one varied
-        never-miss task both solvers miss)
+        (on here, off in the ``sqp`` entry: a few SQP runs, and they reach the two varied
+        never-miss tasks both solvers miss)
     """
 
     starts: tuple[tuple[float, ...], ...] | None = None
