@@ -956,7 +956,7 @@ def _both_known(seed: int, tie_of_range: float, probes: bool):
 def test_sqp_then_ipopt_misses_none_of_the_known_misses(seed, tie_of_range, probes):
     """``sqp_ipopt`` (both solvers, the lower answer kept) reaches the reference on
     every task where one of them misses (just judged, so cached); with the SQP's
-    segment probes (its default) on the one task both miss as well."""
+    segment probes (its default) on the tasks both miss as well."""
     problem = _judged(seed, tie_of_range).problem
     result = solve(problem, "sqp_ipopt", seed=seed, options={"sqp_probes": probes})
     miss = _answer_miss(seed, "sqp_ipopt", result, tie_of_range)
@@ -988,7 +988,7 @@ def _more_starts_task(seed: int, tie_of_range: float):
 )
 def test_sqp_then_ipopt_with_more_starts_misses_none_of_the_known_misses(seed, tie_of_range):
     """With ``MORE_STARTS``, ``sqp_ipopt`` reaches the reference on every known-miss task
-    but ``MORE_STARTS_LEAVE``, 37392 included."""
+    but ``MORE_STARTS_LEAVE``, 37392 and 43089 included."""
     problem = _judged(seed, tie_of_range).problem
     # more starts alone, the other remedy: without the SQP's probes (the default since
     # the twenty-fourth pass), as this test ran before them
