@@ -9,8 +9,9 @@ A probe starts the same solver from its certified answer with t_k set to its low
 for every k off it in turn (one more local run each, no other start); the lower
 certified answer of the two phases is kept, so the answer is never worse than without
 probes, and where no probe certifies lower it is the same vector to the bit. Off by
-default in ``ipopt`` and ``sqp`` for its cost: 1.40x (IPOPT) and 1.47x (SQP) the time
-on the paper's four cases, 1.54x and 1.12x on the default run's twelve varied tasks, and
+default in ``ipopt`` and ``sqp`` for its cost: 1.40-1.75x (IPOPT) and 1.47-1.78x (SQP)
+the time on the paper's four cases (two passes, both beside other work), 1.54x and 1.12x
+on the default run's twelve varied tasks, and
 2.4-5x IPOPT's on a long known-miss task (``benchmarks/bench_known_miss_starts.py``);
 ``sqp_ipopt``, the entry chosen for reach, runs its SQP with them (:mod:`.sqp_ipopt`).
 """
