@@ -8,15 +8,17 @@ The tasks, the reference and the judgement are those of the slow test
 ``tests/test_never_miss_varied.py`` (imported from there, so they cannot drift
 apart): for every task of ``KNOWN_MISSES`` (and the CPU-tied ``CPU_TIED_MISSES``,
 built with the tie rule) the script judges both certified solvers, ``ipopt`` and
-``sqp`` (``--solvers``: also ``sqp_ipopt``, which without its segment probes misses a
-task only where both do, so its known misses are those of both), at their defaults and
+``sqp`` (``--solvers``: also ``sqp_ipopt``, which without its segment probes,
+``sqp_probes = false``, misses a task only where both do), at their defaults and
 with each variant's options (a mapping of the solver's ``Options`` fields, shared by
 both solvers: ``n_random_starts``, ``n_rate_shapes``, ``n_scaled_samples``, ...). One
 key is the script's own: ``"pso_starts": k`` adds the answers of k improved PSO runs
 at the paper's settings (20 x 200) to the solver's ``starts``, on seeds of their own
 (the run's seed plus ``PSO_SEED_OFFSET + i``, so never the swarm of the test's
-reference, which runs on the task's seed); their time counts in the policy's. A
-variant "fixes" a known miss when the test's ``_answer_miss`` passes its answer.
+reference, which runs on the task's seed); their time counts in the policy's. An
+answer misses when the test's ``_answer_miss`` fails it; the summary lists, per solver
+and policy, the tasks missed, so a variant's row reads against the default's (a
+variant "fixes" a task its solver's default misses).
 
 Fixing a miss is half of the question: a start policy is paid on every task. The
 ``cost`` part (run by default, beside ``judge``) times each solver at its default and
@@ -102,13 +104,9 @@ def known_tasks(varied, seeds) -> list[tuple[int, float, set[str]]]:
     return [task for task in chosen if not seeds or task[0] in seeds]
 
 
-def _known_to_miss(solver: str, missed_by: set[str]) -> bool:
-    return solver in missed_by or (solver == "sqp_ipopt" and set(SOLVERS) <= missed_by)
-
-
 def judge(varied, solve, solvers, variants, tasks) -> dict:
-    """Print each known-miss task's verdicts; return {variant: misses fixed, misses made}."""
-    tally = {name: [0, 0] for name in ["default", *variants]}
+    """Print each known-miss task's verdicts; return {(solver, policy): seeds missed}."""
+    missed_seeds = {(solver, name): [] for solver in solvers for name in ["default", *variants]}
     print("\nknown-miss tasks: solver, policy, verdict, gap to the reference, wall time")
     for seed, tie, missed_by in tasks:
         start = time.perf_counter()
@@ -125,15 +123,12 @@ def judge(varied, solve, solvers, variants, tasks) -> dict:
                 result = policy_solve(solve, judged.problem, solver, seed, options)
                 wall_s = time.perf_counter() - start
                 missed = varied._answer_miss(seed, solver, result, tie) is not None
-                known = _known_to_miss(solver, missed_by)
-                if known and not missed:
-                    tally[name][0] += 1
-                if not known and missed:
-                    tally[name][1] += 1
+                if missed:
+                    missed_seeds[solver, name].append(seed)
                 gap = result.fun / judged.reference - 1 if result.success else float("nan")
                 verdict = "miss" if missed else "hit"
                 print(f"  {solver:9s} {name:14s} {verdict:4s} {gap:+.2e} {wall_s:6.2f} s")
-    return tally
+    return missed_seeds
 
 
 def cost(solve, solvers, problems, variants, repeats: int) -> None:
@@ -192,10 +187,10 @@ def main() -> None:
     print(f"variants: {json.dumps(variants)}")
     if "judge" in args.parts:
         tasks = known_tasks(varied, set(args.seeds or ()))
-        tally = judge(varied, solve, args.solvers, variants, tasks)
-        print("\nper policy: known misses fixed, hits turned into misses (on these tasks only)")
-        for name, (fixed, made) in tally.items():
-            print(f"  {name:14s} fixed {fixed}, made {made}")
+        missed_seeds = judge(varied, solve, args.solvers, variants, tasks)
+        print(f"\nper solver and policy: misses among these {len(tasks)} tasks")
+        for (solver, name), seeds in missed_seeds.items():
+            print(f"  {solver:9s} {name:14s} {len(seeds):3d}  {' '.join(map(str, seeds))}")
     if "cost" not in args.parts:
         return
     print(f"\ncost, median of {args.repeats} alternated solves per problem:")
