@@ -1,0 +1,56 @@
+"""The block-by-block never-miss table of ``benchmarks/README.md`` is the slow test's.
+
+``benchmarks/never_miss_blocks.py`` tallies the tables of ``test_never_miss_varied``
+(the known misses the slow run holds as strict expected failures); the README shows
+its output between two markers. A block judged, a miss fixed or a table changed
+without the README following fails here.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import test_never_miss_varied as varied
+
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "benchmarks" / "README.md"
+BEGIN, END = "<!-- never-miss blocks: begin -->", "<!-- never-miss blocks: end -->"
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location(
+        "never_miss_blocks", ROOT / "benchmarks" / "never_miss_blocks.py"
+    )
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _readme_rows() -> list[str]:
+    text = README.read_text(encoding="utf-8")
+    return text[text.index(BEGIN) + len(BEGIN) : text.index(END)].strip().splitlines()
+
+
+def test_the_readme_table_is_the_scripts_output():
+    assert _readme_rows() == _script().table(varied)
+
+
+def test_the_table_has_a_row_per_judged_block_and_totals_that_add_up():
+    rows = _readme_rows()[2:]
+    blocks, total = rows[:-1], rows[-1]
+    assert [int(row.split("|")[1]) for row in blocks] == list(varied.SLOW_BLOCKS)
+
+    def count(row: str, column: int) -> int:
+        return int(row.split("|")[column].split()[0].replace(",", ""))
+
+    for column in range(2, 8):
+        assert sum(count(row, column) for row in blocks) == count(total, column), column
+
+
+def test_sqp_ipopt_misses_only_tasks_both_solvers_miss():
+    """Its answer is the lower of the two, so a task one solver reaches is reached."""
+    script = _script()
+    ipopt = {seed for seed, name in varied.KNOWN_MISSES if name == "ipopt"}
+    sqp = {seed for seed, name in varied.KNOWN_MISSES if name == "sqp"}
+    assert script.sqp_ipopt_misses(varied) <= ipopt & sqp
