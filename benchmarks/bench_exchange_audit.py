@@ -16,7 +16,9 @@ and the task's seed. It counts where the first-order answer is certified more th
 relative below both defaults' best (flagged), above it, within it, and where only one
 side certifies. Each flagged task is then judged against the slow test's reference (the
 PSO and the two expensive searches, ``_judged``; ``--no-judge`` skips it): whether the
-first-order answer beats the reference the blocks were judged against.
+first-order answer beats the reference the blocks were judged against and, where it
+does, whether either default misses as the test judges a miss with it in the reference
+(a point lower only by its use of the certificate's tolerance makes no miss).
 
 Per-task figures are independent of ``--jobs`` (each task uses its own seed).
 """
@@ -77,15 +79,42 @@ def classify(row: dict) -> str:
 
 
 def judge(seed: int, first_order_s: float) -> str:
-    """The first-order answer against the slow test's reference of task ``seed``."""
+    """The first-order answer against the slow test's reference of task ``seed``, and
+    whether, with that answer among the reference's points, a default answer misses as
+    the test judges a miss (above the reference, above the search held to the answer's
+    own violation and above it with both on the floor): a lower total bought with the
+    certificate's 1e-9 of tolerance is no miss (task 31820, ``TOLERANCE_BEATEN``)."""
     import test_never_miss_varied as varied
+    from test_sqp_random_tasks import floor_judgement, matched_reference
 
-    reference = varied._judged(seed).reference
+    from delta_ocp.solvers.registry import solve
+
+    judged = varied._judged(seed)
+    reference = judged.reference
     if not np.isfinite(reference):
         return f"task {seed}: the reference certifies nothing, first-order {first_order_s!r}"
     gap = first_order_s / reference - 1.0
     verdict = "BEATS the reference" if gap < -RELATIVE else "does not beat the reference"
-    return f"task {seed}: first-order {first_order_s!r} {verdict} {reference!r} ({gap:+.2e})"
+    line = f"task {seed}: first-order {first_order_s!r} {verdict} {reference!r} ({gap:+.2e})"
+    first_order = solve(judged.problem, "ipopt", seed=seed, options=FIRST_ORDER)
+    if gap >= -RELATIVE or not first_order.success:
+        return line
+    points = [first_order.x, *(r.x for r in judged.results.values() if r.success)]
+    points.append(judged.searched)
+    for name, result in judged.results.items():
+        if not result.success or result.fun <= first_order.fun * (1.0 + RELATIVE):
+            continue
+        matched = matched_reference(judged.problem, seed, result.x, points, judged.swarm)
+        floor = floor_judgement(judged.problem, seed, result.x, points, judged.swarm)
+        miss = result.fun > matched * (1.0 + RELATIVE) and (
+            floor is None or floor[0] > floor[1] * (1.0 + RELATIVE)
+        )
+        at_floor = "none" if floor is None else f"{floor[0] / floor[1] - 1.0:+.2e}"
+        line += (
+            f"\n    {name} with it in the reference: {'MISS' if miss else 'hit'} "
+            f"(matched {result.fun / matched - 1.0:+.2e}, at the floor {at_floor})"
+        )
+    return line
 
 
 def main() -> None:

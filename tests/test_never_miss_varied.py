@@ -259,8 +259,9 @@ History of the runs:
   (``benchmarks/bench_exchange_audit.py``) on 1,389 tasks spread over the ten blocks
   (every 5th of 30000-35859, every 10th to 35955, every 20th from 35860): it certified
   below both default solvers on one, 31820 (1.5e-7 below the reference, both solvers
-  1.9e-7 above it: just over ``RELATIVE``, so with that exchange in the reference a
-  miss of both), above them on four.
+  1.9e-7 above it by raw totals), above them on four. (Twenty-fifth pass: that point
+  lies 5.6e-10 outside the joint range, theirs 2.5e-10, and judged as a miss is judged
+  it makes no miss, ``TOLERANCE_BEATEN``.)
 - Twenty-first pass, the same CPU: block 40000 on dd4d674, two processes from a git
   worktree (the pass's one solver change, no INFEASIBLE verdict when every judge
   raised, moves an answer only where every start of the old path raised). IPOPT no miss,
@@ -1026,6 +1027,34 @@ def test_the_default_ipopt_reaches_the_first_order_optimum_of_39127():
     best = solve(problem, "ipopt", seed=REFERENCE_BEATEN, options={"slot_correction": False})
     default = _judged(REFERENCE_BEATEN).results["ipopt"]
     assert default.success and default.fun <= best.fun * (1.0 + RELATIVE)
+
+
+#: Task 31820 (block 31000; 7 segments, velocity and jerk, the joint range binding), the
+#: one task of the reference's audit (``benchmarks/bench_exchange_audit.py``) where
+#: IPOPT's first-order exchange certified more than ``RELATIVE`` below both defaults:
+#: 1.9e-7 below ``sqp_ipopt``'s answer. It buys that with the certificate's tolerance:
+#: it lies 5.6e-10 outside the joint range, the defaults' answer 2.5e-10 (and on the
+#: straight line between the two the total falls in proportion to the range's
+#: violation). Judged as the test judges a miss, with that point among the
+#: reference's, the answer is a hit (issue 12, twenty-fifth pass: 4.1e-8 above the
+#: search held to its own violation, 1.8e-10 at the floor).
+TOLERANCE_BEATEN = 31_820
+
+
+@pytest.mark.slow
+def test_the_first_order_point_of_31820_is_lower_by_the_tolerance_only():
+    judged = _judged(TOLERANCE_BEATEN)
+    problem = judged.problem
+    first_order = solve(problem, "ipopt", seed=TOLERANCE_BEATEN, options={"slot_correction": False})
+    answer = solve(problem, "sqp_ipopt", seed=TOLERANCE_BEATEN)
+    assert first_order.success and _certified_independently(problem, first_order.x)
+    assert first_order.fun < answer.fun * (1.0 - RELATIVE)  # below by raw totals
+    assert independent_violation(problem, first_order.x) > independent_violation(problem, answer.x)
+    points = [first_order.x, *(r.x for r in judged.results.values()), judged.searched]
+    matched = matched_reference(problem, TOLERANCE_BEATEN, answer.x, points, judged.swarm)
+    assert answer.fun <= matched * (1.0 + RELATIVE)
+    floor = floor_judgement(problem, TOLERANCE_BEATEN, answer.x, points, judged.swarm)
+    assert floor is not None and floor[0] <= floor[1] * (1.0 + RELATIVE)
 
 
 #: Tasks IPOPT missed with a key point on the joint range's end, whose generation the
