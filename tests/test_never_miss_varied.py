@@ -39,14 +39,14 @@ of the limits, above it there (``floor_judgement``): near a degenerate or
 ill-conditioned constraint the reference's 1e-9 of tolerance alone can be worth more
 than 1e-7 of time.
 
-``pytest -m slow -k varied_tasks_1000`` runs thirteen blocks of 1,000 tasks (seeds
-30000-42999; ``-k "varied_tasks_1000 and 31000"`` one of them);
+``pytest -m slow -k varied_tasks_1000`` runs fifteen blocks of 1,000 tasks (seeds
+30000-44999; ``-k "varied_tasks_1000 and 31000"`` one of them);
 ``-k cpu_tied_varied`` judges only each block's CPU-tied tasks (``CPU_TIE``: those whose
 generation hangs on the CPU's rounding), to judge the blocks again on a new CPU;
 ``DELTA_OCP_TASK_SHARD=i/k``, ``DELTA_OCP_TASK_CLAIMS=dir`` and ``DELTA_OCP_TASK_LOG=path``
 work as in ``test_ipopt_random_tasks``. The default run takes ``DEFAULT_TASKS`` of them.
 
-**In 13,000 tasks IPOPT missed 5 and the SQP 18, both on one task (37392)** (each block
+**In 15,000 tasks IPOPT missed 7 and the SQP 24, both on two (37392 and 43089)** (each block
 as the CPU that judged it builds it; the CPU-tied tasks of the first four judged again
 on the sixth block's CPU add one SQP miss; on the fifteenth pass's CPU that task was
 missed by both until IPOPT's fallback starts). The seventh block, 36000, had one SQP
@@ -55,8 +55,10 @@ eighth, 37000, added IPOPT 1 and the SQP 3, one task of them missed by both; the
 ninth, 38000, the SQP 1; the tenth, 39000, IPOPT 1 (since fixed by its fallback
 starts, ``IPOPT_FALLBACK_RUNS``) and the SQP 3, and on one of its tasks (39127,
 ``REFERENCE_BEATEN``) the reference itself is beaten; the eleventh, 40000, the SQP 1;
-the twelfth, 41000, none; the thirteenth, 42000, IPOPT 1 and the SQP 4. With
-``segment_probes`` every known miss but the SQP's 39127 and 42402 is fixed.
+the twelfth, 41000, none; the thirteenth, 42000, IPOPT 1 and the SQP 4; the
+fourteenth, 43000, IPOPT 2 and the SQP 6, one task of them (43089) missed by both; the
+fifteenth, 44000, none (``benchmarks/never_miss_blocks.py`` tallies them block by
+block). With ``segment_probes`` every known miss but the SQP's 39127 and 42402 is fixed.
 History of the runs:
 
 - First run (the loose solves then the SQP's, so a few tasks differ): 10 misses, the
@@ -291,6 +293,12 @@ History of the runs:
   segments, v + j, 0.48 %); the SQP's 43031, 43226, 43236, 43682 and 43937 (14, 14, 3,
   15 and 15 segments; 1.7-3.8 %). The probes fix all eight, so ``sqp_ipopt`` misses
   none of the block.
+- Twenty-sixth pass, the same CPU: block 44000 on d39abef (no solver code changed since
+  the twenty-fourth pass), two processes from a git worktree sharing the tasks
+  (1:44 h): no miss of either solver. Above the reference by its tolerance only:
+  44024 (SQP 3.1e-7), 44816 (IPOPT 1.1e-7). Binding at the SQP's answers: joint range
+  279, velocity 721, acceleration 225, jerk 175, raised lower bound 395, cut upper
+  bound 313.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
@@ -715,9 +723,9 @@ def test_every_kind_of_constraint_binds_in_the_default_tasks():
 #: twelfth the fifth, the thirteenth the sixth, the fourteenth the seventh, the
 #: seventeenth the eighth, the eighteenth the ninth, the nineteenth the tenth, the
 #: twenty-first the eleventh, the twenty-second the twelfth, the twenty-third the
-#: thirteenth, the twenty-fourth the fourteenth (``-k "varied_tasks_1000 and 31000"``
-#: runs one block alone).
-SLOW_BLOCKS = tuple(range(30_000, 44_000, 1_000))
+#: thirteenth, the twenty-fourth the fourteenth, the twenty-sixth the fifteenth
+#: (``-k "varied_tasks_1000 and 31000"`` runs one block alone).
+SLOW_BLOCKS = tuple(range(30_000, 45_000, 1_000))
 
 
 @pytest.mark.slow

@@ -2,7 +2,7 @@
 
 The SQP on exact peaks (``sqp``) and IPOPT (``ipopt``) each end in a local optimum
 above the reference now and then (varied never-miss run: IPOPT 7 and the SQP 24 of
-14,000 tasks, and one SQP miss more among its CPU-tied tasks judged on another CPU), but
+15,000 tasks, and one SQP miss more among its CPU-tied tasks judged on another CPU), but
 both on only two tasks of that run (37392 and 43089, where every start of both ends in
 the same local optimum): from the same starts their paths mostly lead into different
 basins.
