@@ -293,12 +293,12 @@ History of the runs:
   segments, v + j, 0.48 %); the SQP's 43031, 43226, 43236, 43682 and 43937 (14, 14, 3,
   15 and 15 segments; 1.7-3.8 %). The probes fix all eight, so ``sqp_ipopt`` misses
   none of the block.
-- Twenty-sixth pass, the same CPU: block 44000 on d39abef (no solver code changed since
-  the twenty-fourth pass), two processes from a git worktree sharing the tasks
-  (1:44 h): no miss of either solver. Above the reference by its tolerance only:
-  44024 (SQP 3.1e-7), 44816 (IPOPT 1.1e-7). Binding at the SQP's answers: joint range
-  279, velocity 721, acceleration 225, jerk 175, raised lower bound 395, cut upper
-  bound 313.
+- Twenty-sixth pass, on ``ZEN5`` (AMD EPYC, family 26, model 2): block 44000 on d39abef
+  (no solver code changed since the twenty-fourth pass), two processes from a git
+  worktree sharing the tasks (1:44 h): no miss of either solver. Above the reference by
+  its tolerance only: 44024 (SQP 3.1e-7), 44816 (IPOPT 1.1e-7). Binding at the SQP's
+  answers: joint range 279, velocity 721, acceleration 225, jerk 175, raised lower bound
+  395, cut upper bound 313.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
@@ -843,10 +843,11 @@ def _cpu_name() -> str:
 CPU = _cpu_name()
 #: The fifteenth pass's CPU: an AMD EPYC of family 26 (Zen 5, AVX-512), on which the
 #: known misses and the restored tasks were judged again (``-k "known_misses or
-#: restored"``) and block 36000 from task 36497 on.
+#: restored"``) and block 36000 from task 36497 on; the twenty-sixth judged block 44000
+#: on one again.
 ZEN5 = "AuthenticAMD 26 2"
-#: The seventeenth to twenty-third passes' CPU, an AMD EPYC of family 25, model 1 (Zen 3),
-#: on which blocks 37000 to 42000 were judged.
+#: The seventeenth to twenty-fifth passes' CPU, an AMD EPYC of family 25, model 1 (Zen 3),
+#: on which blocks 37000 to 43000 were judged.
 ZEN3 = "AuthenticAMD 25 1"
 #: Known misses that are not misses on some CPUs: on ZEN5 IPOPT reaches 34629's better
 #: optimum.
