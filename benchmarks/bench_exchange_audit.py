@@ -61,6 +61,8 @@ def one_task(seed: int) -> dict:
         result = solve(problem, solver, seed=seed, options=options)
         row[f"{name}_s"] = time.perf_counter() - start
         row[name] = result.fun if result.success else np.inf
+        if name == "first_order":  # the flagged tasks' judgement takes it into the reference
+            row["first_order_x"] = result.x
     return row
 
 
@@ -78,16 +80,13 @@ def classify(row: dict) -> str:
     return "same"
 
 
-def judge(seed: int, first_order_s: float) -> str:
+def judge(seed: int, first_order_s: float, first_order_x) -> str:
     """The first-order answer against the slow test's reference of task ``seed``, and
     whether, with that answer among the reference's points, a default answer misses as
     the test judges a miss (above the reference, above the search held to the answer's
     own violation and above it with both on the floor): a lower total bought with the
     certificate's 1e-9 of tolerance is no miss (task 31820, ``TOLERANCE_BEATEN``)."""
     import test_never_miss_varied as varied
-    from test_sqp_random_tasks import floor_judgement, matched_reference
-
-    from delta_ocp.solvers.registry import solve
 
     judged = varied._judged(seed)
     reference = judged.reference
@@ -96,16 +95,14 @@ def judge(seed: int, first_order_s: float) -> str:
     gap = first_order_s / reference - 1.0
     verdict = "BEATS the reference" if gap < -RELATIVE else "does not beat the reference"
     line = f"task {seed}: first-order {first_order_s!r} {verdict} {reference!r} ({gap:+.2e})"
-    first_order = solve(judged.problem, "ipopt", seed=seed, options=FIRST_ORDER)
-    if gap >= -RELATIVE or not first_order.success:
+    if gap >= -RELATIVE:
         return line
-    points = [first_order.x, *(r.x for r in judged.results.values() if r.success)]
-    points.append(judged.searched)
+    extra = [np.asarray(first_order_x)]
     for name, result in judged.results.items():
-        if not result.success or result.fun <= first_order.fun * (1.0 + RELATIVE):
+        if not result.success or result.fun <= first_order_s * (1.0 + RELATIVE):
             continue
-        matched = matched_reference(judged.problem, seed, result.x, points, judged.swarm)
-        floor = floor_judgement(judged.problem, seed, result.x, points, judged.swarm)
+        matched = judged.matched(result.x, extra)
+        floor = judged.at_floor(result.x, extra)
         miss = result.fun > matched * (1.0 + RELATIVE) and (
             floor is None or floor[0] > floor[1] * (1.0 + RELATIVE)
         )
@@ -174,7 +171,7 @@ def main() -> None:
     if flagged and not args.no_judge:
         print("flagged tasks against the slow test's reference:")
         for row in flagged:
-            print("  " + judge(row["seed"], row["first_order"]), flush=True)
+            print("  " + judge(row["seed"], row["first_order"], row["first_order_x"]), flush=True)
 
 
 if __name__ == "__main__":

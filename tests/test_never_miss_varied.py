@@ -572,19 +572,22 @@ class Judged(NamedTuple):
     searched: np.ndarray  # IPOPT's search's point
     swarm: object  # the improved PSO's result, the searches' shared start
 
-    def matched(self, answer_s) -> float:
-        """:func:`matched_reference` of ``answer_s`` over both answers and the searches."""
-        answers = [r.x for r in self.results.values() if r.success]
+    def matched(self, answer_s, extra=()) -> float:
+        """:func:`matched_reference` of ``answer_s`` over both answers, the searches and
+        the ``extra`` time vectors (another method's points taken into the reference)."""
         return matched_reference(
-            self.problem, self.seed, answer_s, [*answers, self.searched], self.swarm
+            self.problem, self.seed, answer_s, self._candidates(extra), self.swarm
         )
 
-    def at_floor(self, answer_s):
-        """:func:`floor_judgement` of ``answer_s`` over both answers and the searches."""
-        answers = [r.x for r in self.results.values() if r.success]
+    def at_floor(self, answer_s, extra=()):
+        """:func:`floor_judgement` of ``answer_s`` over the same points as :meth:`matched`."""
         return floor_judgement(
-            self.problem, self.seed, answer_s, [*answers, self.searched], self.swarm
+            self.problem, self.seed, answer_s, self._candidates(extra), self.swarm
         )
+
+    def _candidates(self, extra) -> list:
+        answers = [r.x for r in self.results.values() if r.success]
+        return [*answers, self.searched, *extra]
 
 
 @lru_cache(maxsize=8)  # both solvers' known misses of one task share it
@@ -1022,11 +1025,16 @@ def test_sqp_then_ipopt_with_more_starts_misses_none_of_the_known_misses(seed, t
 REFERENCE_BEATEN = 39_127
 
 
+def _first_order(seed: int):
+    """IPOPT with the first-order exchange (``slot_correction=False``) on task ``seed``."""
+    return solve(_judged(seed).problem, "ipopt", seed=seed, options={"slot_correction": False})
+
+
 @pytest.mark.slow
 def test_the_first_order_exchange_beats_the_reference_on_39127():
     judged = _judged(REFERENCE_BEATEN)
     problem = judged.problem
-    first_order = solve(problem, "ipopt", seed=REFERENCE_BEATEN, options={"slot_correction": False})
+    first_order = _first_order(REFERENCE_BEATEN)
     assert first_order.success and _certified_independently(problem, first_order.x)
     assert first_order.fun < judged.reference * (1.0 - 1e-4)
 
@@ -1034,8 +1042,7 @@ def test_the_first_order_exchange_beats_the_reference_on_39127():
 @pytest.mark.slow
 @_expected_miss("a basin 3.8e-4 above")
 def test_the_default_ipopt_reaches_the_first_order_optimum_of_39127():
-    problem = _judged(REFERENCE_BEATEN).problem
-    best = solve(problem, "ipopt", seed=REFERENCE_BEATEN, options={"slot_correction": False})
+    best = _first_order(REFERENCE_BEATEN)
     default = _judged(REFERENCE_BEATEN).results["ipopt"]
     assert default.success and default.fun <= best.fun * (1.0 + RELATIVE)
 
@@ -1056,15 +1063,14 @@ TOLERANCE_BEATEN = 31_820
 def test_the_first_order_point_of_31820_is_lower_by_the_tolerance_only():
     judged = _judged(TOLERANCE_BEATEN)
     problem = judged.problem
-    first_order = solve(problem, "ipopt", seed=TOLERANCE_BEATEN, options={"slot_correction": False})
+    first_order = _first_order(TOLERANCE_BEATEN)
     answer = solve(problem, "sqp_ipopt", seed=TOLERANCE_BEATEN)
     assert first_order.success and _certified_independently(problem, first_order.x)
     assert first_order.fun < answer.fun * (1.0 - RELATIVE)  # below by raw totals
     assert independent_violation(problem, first_order.x) > independent_violation(problem, answer.x)
-    points = [first_order.x, *(r.x for r in judged.results.values()), judged.searched]
-    matched = matched_reference(problem, TOLERANCE_BEATEN, answer.x, points, judged.swarm)
-    assert answer.fun <= matched * (1.0 + RELATIVE)
-    floor = floor_judgement(problem, TOLERANCE_BEATEN, answer.x, points, judged.swarm)
+    assert all(r.success for r in judged.results.values())  # so both are in the reference
+    assert answer.fun <= judged.matched(answer.x, extra=[first_order.x]) * (1.0 + RELATIVE)
+    floor = judged.at_floor(answer.x, extra=[first_order.x])
     assert floor is not None and floor[0] <= floor[1] * (1.0 + RELATIVE)
 
 
