@@ -852,7 +852,8 @@ ZEN5 = "AuthenticAMD 26 2"
 #: The seventeenth to twenty-fifth passes' CPU, an AMD EPYC of family 25, model 1 (Zen 3),
 #: on which blocks 37000 to 43000 were judged. Their known misses hold its outcomes only:
 #: on ZEN5 (twenty-sixth pass) the defaults reach the reference on 37154, 39127, 42402,
-#: 42773 and 43236 (the SQP) and 43089 (both), and IPOPT misses 43937, not yet tabled.
+#: 42773 and 43236 (the SQP) and 43089 (both), and IPOPT misses 43937, not yet tabled
+#: (39127 and 42402 are CPU-tied: ZEN5 builds other tasks from their seeds).
 ZEN3 = "AuthenticAMD 25 1"
 #: Known misses that are not misses on some CPUs: on ZEN5 IPOPT reaches 34629's better
 #: optimum.
