@@ -94,10 +94,12 @@ def parse_variants(texts, more_starts: dict) -> dict:
 
 
 def known_tasks(varied, seeds) -> list[tuple[int, float, set[str]]]:
-    """(seed, tie rule, solvers that miss it) of every known miss, by seed."""
+    """(seed, tie rule, solvers that miss it on this CPU) of every known miss, by seed."""
     tasks: dict[tuple[int, float], set[str]] = {}
     for seed, solver in varied.KNOWN_MISSES:
-        tasks.setdefault((seed, 0.0), set()).add(solver)
+        missers = tasks.setdefault((seed, varied._judged_tie(seed)), set())
+        if varied._missed_here((seed, solver)):  # a known miss on this CPU
+            missers.add(solver)
     for seed, solver in varied.CPU_TIED_MISSES:
         tasks.setdefault((seed, varied.TIE_OF_RANGE), set()).add(solver)
     chosen = [(s, tie, names) for (s, tie), names in sorted(tasks.items())]
@@ -114,7 +116,8 @@ def judge(varied, solve, solvers, variants, tasks) -> dict:
         degrees = "-".join(map(str, judged.problem.degrees))
         print(
             f"task {seed} ({degrees}, orders {judged.problem.limits.active_orders}), "
-            f"known miss of {'+'.join(sorted(missed_by))}, reference {judged.reference:.9g} s "
+            f"known miss of {'+'.join(sorted(missed_by)) or 'none on this CPU'}, "
+            f"reference {judged.reference:.9g} s "
             f"(judged in {time.perf_counter() - start:.0f} s)"
         )
         for solver in solvers:

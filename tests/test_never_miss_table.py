@@ -54,3 +54,22 @@ def test_sqp_ipopt_misses_only_tasks_both_solvers_miss():
     ipopt = {seed for seed, name in varied.KNOWN_MISSES if name == "ipopt"}
     sqp = {seed for seed, name in varied.KNOWN_MISSES if name == "sqp"}
     assert script.sqp_ipopt_misses(varied) <= ipopt & sqp
+
+
+def test_a_miss_on_another_cpu_only_is_not_its_blocks_but_is_shown():
+    """``MISSED_ONLY_ON`` entries are left out of the block's counts and named in its
+    last column, as are the known misses another CPU reaches and the seeds it builds
+    otherwise; every such entry appears once."""
+    script = _script()
+    counted = script.block_misses(varied)
+    assert counted == set(varied.KNOWN_MISSES) - set(varied.MISSED_ONLY_ON)
+    assert set(varied.MISSED_ONLY_ON) <= set(varied.KNOWN_MISSES)
+    last_column = " ".join(row.split("|")[8] for row in _readme_rows()[2:-1])
+    entries = [
+        f"{seed} {script.SOLVER_NAMES[solver]}"
+        for seed, solver in [*varied.NOT_MISSED_ON, *varied.MISSED_ONLY_ON]
+    ]
+    for entry in entries:
+        assert last_column.count(entry) == 1, entry
+    for seed in varied.BUILT_OTHERWISE_ON:
+        assert f"built otherwise {seed}" in last_column, seed

@@ -748,7 +748,11 @@ def test_varied_tasks_1000(first_seed):
                 stream.write(f"above the reference by its tolerance only: {TOLERANCE_ONLY}\n")
                 stream.write(f"known misses met: {sorted(KNOWN_SEEN)}\n")
     assert all(coverage[kind] >= 10 for kind in coverage), coverage
-    expected = {key for key in KNOWN_MISSES if key[0] in TASKS_RUN and _missed_here(key)}
+    expected = {
+        key
+        for key in KNOWN_MISSES
+        if key[0] in TASKS_RUN and _missed_here(key) and not _built_otherwise_here(key[0])
+    }
     assert KNOWN_SEEN == expected, KNOWN_SEEN
 
 
@@ -787,9 +791,10 @@ def test_a_cpu_tied_task_is_told_from_the_others():
 
 #: The misses of the slow run's blocks (seventh to thirteenth passes of issue 12; 37154,
 #: 37165 and 37392 from the seventeenth pass's block 37000 and 38427 from the eighteenth's
-#: block 38000, on an AMD EPYC of family 25), kept
+#: block 38000, on an AMD EPYC of family 25, and the later blocks' on theirs), kept
 #: as strict expected failures (a fix turns them into passes, which fails the run until
-#: this table is updated).
+#: this table is updated). Where another CPU's outcome differs, ``NOT_MISSED_ON`` and
+#: ``MISSED_ONLY_ON`` say so (an entry of the latter is a miss there only).
 KNOWN_MISSES = {
     (30_065, "sqp"): "a local optimum 17 % above from all 5 starts (8 random starts find it)",
     (31_016, "ipopt"): "a local optimum 5.2 % above from every start (and 12 random ones)",
@@ -822,6 +827,7 @@ KNOWN_MISSES = {
     (43_236, "sqp"): "local optima 2.2-7.9 % above from all 5 starts (IPOPT: from all 5)",
     (43_682, "sqp"): "a local optimum 2.9 % above from all 5 starts (IPOPT: from 3 of 5)",
     (43_937, "sqp"): "a local optimum 2.3 % above from all 5 starts (IPOPT: from 1 of 5)",
+    (43_937, "ipopt"): "on ZEN5 only (MISSED_ONLY_ON): 2.35 % above, none of 5 starts lower",
 }
 
 
@@ -850,24 +856,57 @@ CPU = _cpu_name()
 #: on one again.
 ZEN5 = "AuthenticAMD 26 2"
 #: The seventeenth to twenty-fifth passes' CPU, an AMD EPYC of family 25, model 1 (Zen 3),
-#: on which blocks 37000 to 43000 were judged. Their known misses hold its outcomes only:
-#: on ZEN5 (twenty-sixth pass) the defaults reach the reference on 37154, 39127, 42402,
-#: 42773 and 43236 (the SQP) and 43089 (both), and IPOPT misses 43937, not yet tabled
-#: (39127 and 42402 are CPU-tied: ZEN5 builds other tasks from their seeds).
+#: on which blocks 37000 to 43000 were judged; their known misses hold its outcomes, and
+#: the tables below where ZEN5's differ (``pytest -m slow -k known_misses`` there,
+#: twenty-sixth and twenty-seventh passes).
 ZEN3 = "AuthenticAMD 25 1"
-#: Known misses that are not misses on some CPUs: on ZEN5 IPOPT reaches 34629's better
-#: optimum.
-NOT_MISSED_ON = {(34_629, "ipopt"): {ZEN5}}
-#: Misses on some CPUs only (none now: IPOPT's 33580 on ZEN5, the one there was, is
-#: solved from the fallback starts, ``IPOPT_FALLBACK_RUNS``).
-MISSED_ONLY_ON: dict[tuple[int, str], set[str]] = {}
+#: Known misses that are not misses on some CPUs. On ZEN5 IPOPT reaches 34629's better
+#: optimum; the SQP reaches the reference on 37154, 42402 (the very task: the same
+#: bounds and reference, 0.404435 s), 42773 and 43236, and both solvers on 43089, the
+#: same tasks solved on other kernels.
+NOT_MISSED_ON = {
+    (34_629, "ipopt"): {ZEN5},
+    (37_154, "sqp"): {ZEN5},
+    (42_402, "sqp"): {ZEN5},
+    (42_773, "sqp"): {ZEN5},
+    (43_089, "sqp"): {ZEN5},
+    (43_089, "ipopt"): {ZEN5},
+    (43_236, "sqp"): {ZEN5},
+}
+#: Known misses on some CPUs only, not on the CPU that judged their block: IPOPT's
+#: 43937 on ZEN5 (twenty-sixth pass; on ZEN3 it reached it from 1 of 5 starts), so
+#: there both solvers miss it and ``sqp_ipopt`` reaches it by the SQP's probes alone.
+#: (IPOPT's 33580 on ZEN5, the one there was, is solved from the fallback starts,
+#: ``IPOPT_FALLBACK_RUNS``.)
+MISSED_ONLY_ON = {(43_937, "ipopt"): {ZEN5}}
+#: Known-miss seeds that some CPUs build into another task (CPU-tied: the range pull
+#: met a peak within a rounding error of the outermost key point, ``_pull_range``, and
+#: it rounds the other way there). There the tests build the judged task with the tie
+#: rule (``TIE_OF_RANGE``), which reproduces it: 39127 on ZEN5, whose own task from
+#: that seed is another (reference 0.578 s, not 0.934861 s; hit by both solvers), and
+#: as the tie rule builds it the same reference, 0.934861 s, and the SQP's miss, 0.066 %
+#: above. The block runs build the seed as their CPU does, so they expect no miss there.
+BUILT_OTHERWISE_ON = {39_127: {ZEN5}}
 
 
 def _missed_here(key: tuple[int, str]) -> bool:
-    """Whether known miss ``key`` is expected on this CPU."""
+    """Whether known miss ``key`` is expected on this CPU (the task as
+    :func:`_judged_tie` builds it)."""
     if key in MISSED_ONLY_ON:
         return CPU in MISSED_ONLY_ON[key]
     return CPU not in NOT_MISSED_ON.get(key, ())
+
+
+def _built_otherwise_here(seed: int) -> bool:
+    """Whether this CPU builds seed ``seed`` into another task than its block's CPU."""
+    return CPU in BUILT_OTHERWISE_ON.get(seed, ())
+
+
+def _judged_tie(seed: int) -> float:
+    """The ``tie_of_range`` that builds known-miss task ``seed`` as it was judged."""
+    if _built_otherwise_here(seed) or seed in {s for s, _ in CPU_TIED_MISSES}:
+        return TIE_OF_RANGE
+    return 0.0
 
 
 #: Misses on CPU-tied tasks found by ``test_cpu_tied_varied_tasks`` on another CPU than
@@ -926,7 +965,7 @@ def _known_miss(seed: int, solver: str, why: str):
     ("seed", "solver"), [_known_miss(*key, why) for key, why in KNOWN_MISSES.items()]
 )
 def test_known_misses(seed, solver):
-    miss = _solver_miss(seed, solver)
+    miss = _solver_miss(seed, solver, _judged_tie(seed))
     assert miss is None, miss
 
 
@@ -940,7 +979,7 @@ def test_cpu_tied_known_misses(seed, solver):
 
 #: The tasks of the known misses and how each is built (the tie rule for a CPU-tied one).
 KNOWN_MISS_TASKS = sorted(
-    {(seed, 0.0) for seed, _ in KNOWN_MISSES}
+    {(seed, _judged_tie(seed)) for seed, _ in KNOWN_MISSES}
     | {(seed, TIE_OF_RANGE) for seed, _ in CPU_TIED_MISSES}
 )
 
@@ -950,7 +989,7 @@ def _both_known(seed: int, tie_of_range: float, probes: bool):
     where both solvers miss it on this CPU (37392 of block 37000 and 43089 of block
     43000; 33580 as its tie rule builds it was one on ZEN5 until IPOPT's fallback
     starts)."""
-    table = CPU_TIED_MISSES if tie_of_range else KNOWN_MISSES
+    table = CPU_TIED_MISSES if seed in {s for s, _ in CPU_TIED_MISSES} else KNOWN_MISSES
     both = all(
         (seed, solver) in table and _missed_here((seed, solver)) for solver in ("sqp", "ipopt")
     )
@@ -994,7 +1033,10 @@ MORE_STARTS_LEAVE = {42_402: "1.9e-4 above the matched search (the SQP's answer 
 
 
 def _more_starts_task(seed: int, tie_of_range: float):
-    marks = [_expected_miss(MORE_STARTS_LEAVE[seed])] if seed in MORE_STARTS_LEAVE else []
+    # left where the SQP misses it (its answer is the one kept); where the SQP's default
+    # reaches the reference (``NOT_MISSED_ON``), nothing is left
+    left = seed in MORE_STARTS_LEAVE and _missed_here((seed, "sqp"))
+    marks = [_expected_miss(MORE_STARTS_LEAVE[seed])] if left else []
     return pytest.param(seed, tie_of_range, marks=marks)
 
 
@@ -1027,13 +1069,15 @@ REFERENCE_BEATEN = 39_127
 
 
 def _first_order(seed: int):
-    """IPOPT with the first-order exchange (``slot_correction=False``) on task ``seed``."""
-    return solve(_judged(seed).problem, "ipopt", seed=seed, options={"slot_correction": False})
+    """IPOPT with the first-order exchange (``slot_correction=False``) on task ``seed``
+    (as its block's CPU built it, ``_judged_tie``)."""
+    problem = _judged(seed, _judged_tie(seed)).problem
+    return solve(problem, "ipopt", seed=seed, options={"slot_correction": False})
 
 
 @pytest.mark.slow
 def test_the_first_order_exchange_beats_the_reference_on_39127():
-    judged = _judged(REFERENCE_BEATEN)
+    judged = _judged(REFERENCE_BEATEN, _judged_tie(REFERENCE_BEATEN))
     problem = judged.problem
     first_order = _first_order(REFERENCE_BEATEN)
     assert first_order.success and _certified_independently(problem, first_order.x)
@@ -1044,7 +1088,7 @@ def test_the_first_order_exchange_beats_the_reference_on_39127():
 @_expected_miss("a basin 3.8e-4 above")
 def test_the_default_ipopt_reaches_the_first_order_optimum_of_39127():
     best = _first_order(REFERENCE_BEATEN)
-    default = _judged(REFERENCE_BEATEN).results["ipopt"]
+    default = _judged(REFERENCE_BEATEN, _judged_tie(REFERENCE_BEATEN)).results["ipopt"]
     assert default.success and default.fun <= best.fun * (1.0 + RELATIVE)
 
 
@@ -1290,16 +1334,26 @@ PROBES_LEAVE = {
 }
 
 
+def _probed_task(seed: int, solver: str):
+    """A known miss under the segment probes: a strict expected failure where the probes
+    leave it on this CPU."""
+    left = (seed, solver) in PROBES_LEAVE and _missed_here((seed, solver))
+    return _solver_task(seed, solver, PROBES_LEAVE[seed, solver] if left else None)
+
+
 @pytest.mark.parametrize(
-    ("seed", "solver"),
-    [_solver_task(seed, solver, PROBES_LEAVE.get((seed, solver))) for seed, solver in KNOWN_MISSES],
+    ("seed", "solver"), [_probed_task(seed, solver) for seed, solver in KNOWN_MISSES]
 )
 def test_segment_probes_fix_the_known_misses(seed, solver):
     """With ``segment_probes``, each solver reaches the reference on its known misses (but
     ``PROBES_LEAVE``): the better optimum makes a segment short, and the probe that puts
-    that segment on its lower bound starts in its basin (issue 12, twenty-third pass)."""
-    problem = _judged(seed).problem
+    that segment on its lower bound starts in its basin (issue 12, twenty-third pass).
+    Where the default reaches it on this CPU (``NOT_MISSED_ON``), the probes need not
+    be the ones kept; where it misses, a probe must be."""
+    tie_of_range = _judged_tie(seed)
+    problem = _judged(seed, tie_of_range).problem
     result = solve(problem, solver, seed=seed, options={"segment_probes": True})
-    assert result.info["segment_probes"]["kept"] == "probe" or (seed, solver) in PROBES_LEAVE
-    miss = _answer_miss(seed, solver, result)
+    if _missed_here((seed, solver)) and (seed, solver) not in PROBES_LEAVE:
+        assert result.info["segment_probes"]["kept"] == "probe"
+    miss = _answer_miss(seed, solver, result, tie_of_range)
     assert miss is None, miss
