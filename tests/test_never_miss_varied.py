@@ -299,6 +299,13 @@ History of the runs:
   its tolerance only: 44024 (SQP 3.1e-7), 44816 (IPOPT 1.1e-7). Binding at the SQP's
   answers: joint range 279, velocity 721, acceleration 225, jerk 175, raised lower bound
   395, cut upper bound 313.
+- Twenty-seventh pass, on ``ZEN5``: the known misses of blocks 37000-43000 (judged on
+  ``ZEN3``) as the twenty-sixth pass judged them there are tabled: the SQP's 37154,
+  42402, 42773 and 43236 and both solvers' 43089 are reached there (``NOT_MISSED_ON``),
+  IPOPT misses 43937 there only (``MISSED_ONLY_ON``), and 39127 builds another task
+  there (``BUILT_OTHERWISE_ON``; the tie rule rebuilds the judged one). 42402, whose
+  range pull is within 2.2e-16 of a tie too, builds the same task on both CPUs (bounds
+  and reference alike), not another as the twenty-sixth pass took it to.
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
@@ -311,6 +318,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from dataclasses import replace
 from functools import lru_cache
 from typing import NamedTuple
@@ -860,10 +868,17 @@ ZEN5 = "AuthenticAMD 26 2"
 #: the tables below where ZEN5's differ (``pytest -m slow -k known_misses`` there,
 #: twenty-sixth and twenty-seventh passes).
 ZEN3 = "AuthenticAMD 25 1"
-#: Known misses that are not misses on some CPUs. On ZEN5 IPOPT reaches 34629's better
-#: optimum; the SQP reaches the reference on 37154, 42402 (the very task: the same
-#: bounds and reference, 0.404435 s), 42773 and 43236, and both solvers on 43089, the
-#: same tasks solved on other kernels.
+#: Known misses that are not misses on some CPUs. On ZEN5 (twenty-seventh pass) IPOPT
+#: reaches 34629's better optimum (4.3e-11 above); the SQP reaches the reference on
+#: 37154 (2.4e-10), 42773 (0) and 43236 (6.3e-9), and both solvers on 43089 (3.2e-11,
+#: 4.1e-11), the same tasks solved on other kernels. On 42402 (the same task on both
+#: CPUs: the bounds and the reference, 0.404435 s) the SQP's answer there, 0.406924 s,
+#: is 0.62 % above the reference by raw totals, but it lies 2.2e-13 from the limits and
+#: the reference 9.7e-10 (a cusp, where the total falls as the tolerance is used):
+#: held to the answer's violation, or brought within 1e-12 of the limits, no reference
+#: point is lower (``Judged.matched``, ``Judged.at_floor``), so it is a hit by the rule
+#: that judges every task; on ZEN3, where the block was judged, the search held to
+#: the SQP's answer's violation was 0.54 % lower (``KNOWN_MISSES``).
 NOT_MISSED_ON = {
     (34_629, "ipopt"): {ZEN5},
     (37_154, "sqp"): {ZEN5},
@@ -907,6 +922,24 @@ def _judged_tie(seed: int) -> float:
     if _built_otherwise_here(seed) or seed in {s for s, _ in CPU_TIED_MISSES}:
         return TIE_OF_RANGE
     return 0.0
+
+
+@pytest.mark.parametrize("cpu", [ZEN3, ZEN5, "GenuineIntel 6 85"])
+def test_each_cpu_expects_its_own_outcomes(monkeypatch, cpu):
+    """The per-CPU tables decide what a CPU expects: a miss listed for one CPU only is
+    expected there alone, a miss another CPU reaches is expected everywhere else, and a
+    seed built otherwise is built with the tie rule there (and the block runs, which
+    build it as their CPU does, expect no miss of it there)."""
+    monkeypatch.setattr(sys.modules[__name__], "CPU", cpu)
+    for key, cpus in MISSED_ONLY_ON.items():
+        assert key in KNOWN_MISSES and _missed_here(key) == (cpu in cpus)
+    for key, cpus in NOT_MISSED_ON.items():
+        assert key in KNOWN_MISSES and _missed_here(key) == (cpu not in cpus)
+    for seed, cpus in BUILT_OTHERWISE_ON.items():
+        assert _judged_tie(seed) == (TIE_OF_RANGE if cpu in cpus else 0.0)
+    unlisted = set(KNOWN_MISSES) - set(MISSED_ONLY_ON) - set(NOT_MISSED_ON)
+    assert all(_missed_here(key) for key in unlisted)
+    assert all(_judged_tie(seed) == TIE_OF_RANGE for seed, _ in CPU_TIED_MISSES)
 
 
 #: Misses on CPU-tied tasks found by ``test_cpu_tied_varied_tasks`` on another CPU than
