@@ -12,11 +12,11 @@ the test module's tables (imported, so they cannot drift apart), which the slow 
 keeps true. Each known miss is a strict expected failure there, so a fixed one fails the
 run until it leaves the table (``pytest -m slow tests/test_never_miss_varied.py -k
 varied_tasks_1000`` judges every block; ``-k "varied_tasks_1000 and 44000"`` one). The
-CPU-tied misses (tasks built on another CPU's rounding, ``CPU_TIED_MISSES``) are listed
-apart. The counts are the outcomes on the CPU that judged each block; the last column
+The counts are the outcomes on the CPU that judged each block; the last column
 gives another CPU's differences: the known misses it reaches (``NOT_MISSED_ON``), the
 misses on it alone (``MISSED_ONLY_ON``, not counted in the block's columns) and the
-seeds it builds into another task (``BUILT_OTHERWISE_ON``).
+seeds it builds into another task (``BUILT_OTHERWISE_ON``), and the CPU-tied misses
+(``CPU_TIED_MISSES``, not counted either).
 """
 
 from __future__ import annotations
@@ -30,6 +30,9 @@ BLOCK = 1_000
 #: The CPUs of ``test_never_miss_varied`` by the names the table gives them.
 CPU_NAMES = {"ZEN3": "Zen 3", "ZEN5": "Zen 5"}
 SOLVER_NAMES = {"ipopt": "IPOPT", "sqp": "SQP"}
+#: The last column's name for the CPU-tied misses: tasks as another CPU than the block's
+#: built them, which the tie rule builds on every CPU (``CPU_TIED_MISSES``).
+TIE_RULE = "as the tie rule builds it"
 
 
 def _seeds(table, solver: str) -> set[int]:
@@ -70,6 +73,10 @@ def other_cpus(varied, seeds) -> dict[str, dict[str, list[str]]]:
     for seed, cpus in sorted(varied.BUILT_OTHERWISE_ON.items()):
         if seed in seeds:
             add(cpus, "built otherwise", f"{seed}")
+    for seed, solver in sorted(varied.CPU_TIED_MISSES):  # the task as another CPU built it
+        if seed in seeds:
+            by_kind = kinds.setdefault(TIE_RULE, {})
+            by_kind.setdefault("missed", []).append(f"{seed} {SOLVER_NAMES[solver]}")
     return kinds
 
 
@@ -121,10 +128,11 @@ def table(varied) -> list[str]:
             f"| {_cell(set(fixed) & block)} | {_other_cpus_cell(other_cpus(varied, block))} |"
         )
     n_tasks = BLOCK * len(varied.SLOW_BLOCKS)
+    every_task = {seed for first in varied.SLOW_BLOCKS for seed in range(first, first + BLOCK)}
     rows.append(
         f"| all | {n_tasks:,} | {len(ipopt)} | {len(sqp)} | {len(ipopt & sqp)} "
         f"| {len(combined)} | {len(fixed)} "
-        f"| {_other_cpus_cell(other_cpus(varied, set(s for s, _ in varied.KNOWN_MISSES)), True)} |"
+        f"| {_other_cpus_cell(other_cpus(varied, every_task), True)} |"
     )
     return rows
 

@@ -73,3 +73,5 @@ def test_a_miss_on_another_cpu_only_is_not_its_blocks_but_is_shown():
         assert last_column.count(entry) == 1, entry
     for seed in varied.BUILT_OTHERWISE_ON:
         assert f"built otherwise {seed}" in last_column, seed
+    for seed, solver in varied.CPU_TIED_MISSES:
+        assert last_column.count(f"{seed} {script.SOLVER_NAMES[solver]}") == 1, seed

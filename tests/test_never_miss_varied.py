@@ -950,8 +950,16 @@ def test_each_cpu_expects_its_own_outcomes(monkeypatch, cpu):
 #: range pull met a peak 1.1e-16 beyond the outermost key point, so the range's upper
 #: end sits on that key point; the SQP's answer is 5.4e-4 above the reference and,
 #: with both brought within 1e-12 of the limits, 8.1e-7 above it there (IPOPT passes).
+#: 37984 (block 37000, judged on ZEN3; found on ZEN5 by ``-k "cpu_tied_varied and
+#: 37000"``, twenty-seventh pass; 9 segments, all three rates, the joint range
+#: binding): its range pull met a peak 9.8e-17 beyond the lowest key point, and on ZEN5
+#: the seed and the tie rule build the same task; the SQP's answer, 0.614544 s, is
+#: 1.1e-5 above the search held to its violation (5.4e-10) and 3.8e-4 above the
+#: reference by raw totals, its segment probes keep its first answer, and IPOPT passes
+#: (0.614413 s), so ``sqp_ipopt`` does. Not yet judged on another CPU.
 CPU_TIED_MISSES = {
     (33_580, "sqp"): "5.4e-4 above, 8.1e-7 at the floor (a key point on the range's end)",
+    (37_984, "sqp"): "1.1e-5 above the matched search (3.8e-4 raw; the range binds)",
 }
 
 
@@ -963,7 +971,8 @@ CPU_TIED_MISSES = {
 #: ``sqp_ipopt`` checks). The thirteenth pass's 35641 and 35878 are fixed
 #: (``RESTORED_RUNS``), and so is the fifteenth pass's 36622 (``FALLBACK_RUNS``).
 SLOW_KNOWN_MISS_TASKS = frozenset(
-    {33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984, 37_154, 37_165, 37_392, 38_427}
+    {33_580, 33_638, 33_952, 33_996, 34_010, 34_629, 34_984, 37_154, 37_165, 37_392, 37_984}
+    | {38_427}
     | {39_127, 39_303, 39_373, 40_070, 42_196, 42_318, 42_402, 42_773, 42_910}
     | {43_031, 43_042, 43_089, 43_226, 43_236, 43_682, 43_937}
 )
