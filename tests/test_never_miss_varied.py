@@ -304,8 +304,11 @@ History of the runs:
   42402, 42773 and 43236 and both solvers' 43089 are reached there (``NOT_MISSED_ON``),
   IPOPT misses 43937 there only (``MISSED_ONLY_ON``), and 39127 builds another task
   there (``BUILT_OTHERWISE_ON``; the tie rule rebuilds the judged one). 42402, whose
-  range pull is within 2.2e-16 of a tie too, builds the same task on both CPUs (bounds
-  and reference alike), not another as the twenty-sixth pass took it to.
+  range pull is within 2.2e-16 of a tie too, builds the same task on both CPUs (IPOPT's
+  answer is the Zen 3's, ``MORE_STARTS_LEAVE``), not another as the twenty-sixth pass
+  took it to.
+  The CPU-tied tasks of blocks 37000-43000 judged on ZEN5 (``-k "cpu_tied_varied and
+  37000"`` and so on): the SQP misses 37984 (``CPU_TIED_MISSES``).
 
 The slow test passes when both solvers miss exactly their known misses
 (``KNOWN_MISSES``, all of them: a fixed one must leave the table);
@@ -871,8 +874,10 @@ ZEN3 = "AuthenticAMD 25 1"
 #: Known misses that are not misses on some CPUs. On ZEN5 (twenty-seventh pass) IPOPT
 #: reaches 34629's better optimum (4.3e-11 above); the SQP reaches the reference on
 #: 37154 (2.4e-10), 42773 (0) and 43236 (6.3e-9), and both solvers on 43089 (3.2e-11,
-#: 4.1e-11), the same tasks solved on other kernels. On 42402 (the same task on both
-#: CPUs: the bounds and the reference, 0.404435 s) the SQP's answer there, 0.406924 s,
+#: 4.1e-11), the same tasks solved on other kernels (their range pulls far from a tie,
+#: or none). 42402's pull is within 2.2e-16 of one, but both CPUs build the same task:
+#: IPOPT's answer there, 0.405355 s at a violation of 1.9e-10, is the one recorded on
+#: ZEN3 (``MORE_STARTS_LEAVE``). The SQP's answer there, 0.406924 s,
 #: is 0.62 % above the reference by raw totals, but it lies 2.2e-13 from the limits and
 #: the reference 9.7e-10 (a cusp, where the total falls as the tolerance is used):
 #: held to the answer's violation, or brought within 1e-12 of the limits, no reference
