@@ -96,12 +96,10 @@ def parse_variants(texts, more_starts: dict) -> dict:
 def known_tasks(varied, seeds) -> list[tuple[int, float, set[str]]]:
     """(seed, tie rule, solvers that miss it on this CPU) of every known miss, by seed."""
     tasks: dict[tuple[int, float], set[str]] = {}
-    for seed, solver in varied.KNOWN_MISSES:
+    for seed, solver in [*varied.KNOWN_MISSES, *varied.CPU_TIED_MISSES]:
         missers = tasks.setdefault((seed, varied._judged_tie(seed)), set())
         if varied._missed_here((seed, solver)):  # a known miss on this CPU
             missers.add(solver)
-    for seed, solver in varied.CPU_TIED_MISSES:
-        tasks.setdefault((seed, varied.TIE_OF_RANGE), set()).add(solver)
     chosen = [(s, tie, names) for (s, tie), names in sorted(tasks.items())]
     return [task for task in chosen if not seeds or task[0] in seeds]
 

@@ -11,7 +11,7 @@ from those of the CPU that judged the block. Nothing is solved here: the figures
 the test module's tables (imported, so they cannot drift apart), which the slow run
 keeps true. Each known miss is a strict expected failure there, so a fixed one fails the
 run until it leaves the table (``pytest -m slow tests/test_never_miss_varied.py -k
-varied_tasks_1000`` judges every block; ``-k "varied_tasks_1000 and 44000"`` one). The
+varied_tasks_1000`` judges every block; ``-k "varied_tasks_1000 and 44000"`` one).
 The counts are the outcomes on the CPU that judged each block; the last column
 gives another CPU's differences: the known misses it reaches (``NOT_MISSED_ON``), the
 misses on it alone (``MISSED_ONLY_ON``, not counted in the block's columns) and the
@@ -75,8 +75,7 @@ def other_cpus(varied, seeds) -> dict[str, dict[str, list[str]]]:
             add(cpus, "built otherwise", f"{seed}")
     for seed, solver in sorted(varied.CPU_TIED_MISSES):  # the task as another CPU built it
         if seed in seeds:
-            by_kind = kinds.setdefault(TIE_RULE, {})
-            by_kind.setdefault("missed", []).append(f"{seed} {SOLVER_NAMES[solver]}")
+            add([TIE_RULE], "missed", f"{seed} {SOLVER_NAMES[solver]}")
     return kinds
 
 

@@ -924,7 +924,7 @@ def _built_otherwise_here(seed: int) -> bool:
 
 def _judged_tie(seed: int) -> float:
     """The ``tie_of_range`` that builds known-miss task ``seed`` as it was judged."""
-    if _built_otherwise_here(seed) or seed in {s for s, _ in CPU_TIED_MISSES}:
+    if _built_otherwise_here(seed) or seed in CPU_TIED_SEEDS:
         return TIE_OF_RANGE
     return 0.0
 
@@ -966,6 +966,7 @@ CPU_TIED_MISSES = {
     (33_580, "sqp"): "5.4e-4 above, 8.1e-7 at the floor (a key point on the range's end)",
     (37_984, "sqp"): "1.1e-5 above the matched search (3.8e-4 raw; the range binds)",
 }
+CPU_TIED_SEEDS = frozenset(seed for seed, _ in CPU_TIED_MISSES)
 
 
 #: Tasks of known misses judged in the slow run only (``pytest -m slow -k known_misses``
@@ -1024,10 +1025,10 @@ def test_cpu_tied_known_misses(seed, solver):
     assert miss is None, miss
 
 
-#: The tasks of the known misses and how each is built (the tie rule for a CPU-tied one).
+#: The tasks of the known misses and how each is built (the tie rule for a CPU-tied one
+#: and for one this CPU builds otherwise, ``_judged_tie``).
 KNOWN_MISS_TASKS = sorted(
-    {(seed, _judged_tie(seed)) for seed, _ in KNOWN_MISSES}
-    | {(seed, TIE_OF_RANGE) for seed, _ in CPU_TIED_MISSES}
+    {(seed, _judged_tie(seed)) for seed, _ in [*KNOWN_MISSES, *CPU_TIED_MISSES]}
 )
 
 
@@ -1036,7 +1037,7 @@ def _both_known(seed: int, tie_of_range: float, probes: bool):
     where both solvers miss it on this CPU (37392 of block 37000 and 43089 of block
     43000; 33580 as its tie rule builds it was one on ZEN5 until IPOPT's fallback
     starts)."""
-    table = CPU_TIED_MISSES if seed in {s for s, _ in CPU_TIED_MISSES} else KNOWN_MISSES
+    table = CPU_TIED_MISSES if seed in CPU_TIED_SEEDS else KNOWN_MISSES
     both = all(
         (seed, solver) in table and _missed_here((seed, solver)) for solver in ("sqp", "ipopt")
     )
